@@ -1,0 +1,248 @@
+"""Double-pendulum rigid-body dynamics of the RealAIGym plant, as pure batched torch functions.
+
+The equations follow ``double_pendulum/model/plant.py`` (``DoublePendulumPlant``) and ``docs/text/dynamics.rst``
+of RealAIGym. Angles are measured from the free-hanging position (``q = 0`` hangs down, ``q1 = π, q2 = 0`` is
+upright) and ``q2`` is relative to link 1. The state is ``x = (q1, q2, q̇1, q̇2)``.
+
+    ẋ = [ q̇ ;  M(q)⁻¹ ( B·τ − C(q, q̇)·q̇ + G(q) − F(q̇) ) ],     B = I (as in the official plant)
+
+    M11 = I1 + I2 + m2 l1² + 2 m2 l1 r2 cos q2 + gr² Ir + Ir
+    M12 = M21 = I2 + m2 l1 r2 cos q2 − gr Ir
+    M22 = I2 + gr² Ir
+    C   = [[−2 m2 l1 r2 sin q2 · q̇2, −m2 l1 r2 sin q2 · q̇2], [m2 l1 r2 sin q2 · q̇1, 0]]
+    G1  = −m1 g r1 sin q1 − m2 g (l1 sin q1 + r2 sin(q1 + q2)),   G2 = −m2 g r2 sin(q1 + q2)
+    F_i = b_i q̇_i + cf_i arctan(100 q̇_i)
+
+Every function takes tensors with arbitrary leading (batch) dimensions, in float32 or float64, on any device,
+and is differentiable. Torque is the full 2-joint vector ``τ = (τ1, τ2)``: which joint is actuated is a property
+of the task (acrobot: elbow, pendubot: shoulder), not of the plant.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from typing import Literal
+
+import torch
+
+__all__ = [
+    "INTEGRATORS",
+    "PlantParams",
+    "coriolis_matrix",
+    "end_effector_height",
+    "forward_dynamics",
+    "forward_kinematics",
+    "friction_vector",
+    "gravity_vector",
+    "mass_matrix",
+    "step",
+]
+
+Integrator = Literal["rk4", "euler"]
+INTEGRATORS: tuple[str, ...] = ("rk4", "euler")
+
+Pair = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Physical parameters of the double pendulum (RealAIGym ``model_parameters`` names).
+
+    Attributes:
+        m: link masses (m1, m2) [kg].
+        l: link lengths (l1, l2) [m].
+        r: distances of the centres of mass from the joints (r1, r2) [m].
+        I: link inertias about their joints (I1, I2) [kg m²].
+        Ir: motor rotor inertia [kg m²].
+        gr: gear ratio.
+        b: viscous damping (b1, b2) [N m s].
+        cf: Coulomb friction (cf1, cf2) [N m].
+        g: gravity [m/s²].
+        torque_limit: per-joint torque clip applied by the simulator (τ1_max, τ2_max) [N m].
+    """
+
+    m: Pair
+    l: Pair
+    r: Pair
+    I: Pair
+    Ir: float = 0.0
+    gr: float = 1.0
+    b: Pair = (0.0, 0.0)
+    cf: Pair = (0.0, 0.0)
+    g: float = 9.81
+    torque_limit: Pair = (6.0, 6.0)
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            values = value if isinstance(value, tuple) else (value,)
+            if isinstance(value, tuple) and len(value) != 2:
+                raise ValueError(f"PlantParams.{f.name} must have 2 entries (one per joint), got {value!r}")
+            if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+                raise ValueError(f"PlantParams.{f.name} must be finite numbers, got {value!r}")
+        for name in ("m", "l", "I"):
+            if min(getattr(self, name)) <= 0:
+                raise ValueError(f"PlantParams.{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("r", "b", "cf", "torque_limit"):
+            if min(getattr(self, name)) < 0:
+                raise ValueError(f"PlantParams.{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.Ir < 0:
+            raise ValueError(f"PlantParams.Ir must be >= 0, got {self.Ir!r}")
+
+    @classmethod
+    def presets(cls) -> tuple[str, ...]:
+        """Names accepted by :meth:`from_preset`."""
+        return tuple(_PRESETS)
+
+    @classmethod
+    def from_preset(cls, name: str, **overrides: float | Pair) -> PlantParams:
+        """A RealAIGym identified parameter set, with ``overrides`` applied (e.g. ``torque_limit=(6, 6)``).
+
+        ``"design_C.1/model_1.1"`` is the ICRA 2025 simulation plant (Ir, b and cf zeroed, as in
+        ``leaderboard/*/simulation_v3/sim_parameters.py``); ``"design_C.1/model_1.0"`` is the hardware-stage plant
+        with motor inertia, damping and Coulomb friction. Both clip ±6 N m on both joints (``mpar_nolim``).
+        """
+        try:
+            params = _PRESETS[name]
+        except KeyError:
+            raise ValueError(f"unknown plant preset {name!r}; allowed: {sorted(_PRESETS)}") from None
+        return replace(params, **overrides)
+
+    def as_vector(self) -> tuple[float, ...]:
+        """(m1, m2, l1, l2, r1, r2, I1, I2, Ir, gr, b1, b2, cf1, cf2, g), the reference vectors' ``params`` order."""
+        return (*self.m, *self.l, *self.r, *self.I, self.Ir, self.gr, *self.b, *self.cf, self.g)
+
+
+_DESIGN_C1 = dict(
+    m=(0.5234602302310271, 0.6255677234174437),
+    l=(0.2, 0.3),
+    r=(0.2, 0.25569305436052964),
+    I=(0.031887199591513114, 0.05086984812807257),
+    gr=6.0,
+    g=9.81,
+    torque_limit=(6.0, 6.0),
+)
+_PRESETS: dict[str, PlantParams] = {
+    "design_C.1/model_1.1": PlantParams(**_DESIGN_C1, Ir=0.0, b=(0.0, 0.0), cf=(0.0, 0.0)),
+    "design_C.1/model_1.0": PlantParams(
+        **_DESIGN_C1, Ir=6.287203962819607e-05, b=(0.001, 0.001), cf=(0.16, 0.12)
+    ),
+}
+
+
+def _check_last_dim(name: str, x: torch.Tensor, size: int) -> None:
+    if not isinstance(x, torch.Tensor):
+        raise TypeError(f"{name} must be a torch.Tensor, got {type(x).__name__}")
+    if x.ndim == 0 or x.shape[-1] != size:
+        raise ValueError(f"{name} must have shape [..., {size}], got {tuple(x.shape)}")
+
+
+def mass_matrix(q: torch.Tensor, p: PlantParams) -> torch.Tensor:
+    """M(q) [..., 2, 2] from the joint angles ``q`` [..., 2]."""
+    _check_last_dim("q", q, 2)
+    (m1, m2), (l1, _), (_, r2), (I1, I2) = p.m, p.l, p.r, p.I
+    c2 = torch.cos(q[..., 1])
+    m11 = I1 + I2 + m2 * l1**2 + 2 * m2 * l1 * r2 * c2 + p.gr**2 * p.Ir + p.Ir
+    m12 = I2 + m2 * l1 * r2 * c2 - p.gr * p.Ir
+    m22 = torch.full_like(m11, I2 + p.gr**2 * p.Ir)
+    return torch.stack((torch.stack((m11, m12), -1), torch.stack((m12, m22), -1)), -2)
+
+
+def coriolis_matrix(q: torch.Tensor, qd: torch.Tensor, p: PlantParams) -> torch.Tensor:
+    """C(q, q̇) [..., 2, 2]."""
+    _check_last_dim("q", q, 2)
+    _check_last_dim("qd", qd, 2)
+    h = p.m[1] * p.l[0] * p.r[1] * torch.sin(q[..., 1])
+    qd1, qd2 = qd[..., 0], qd[..., 1]
+    return torch.stack(
+        (torch.stack((-2 * h * qd2, -h * qd2), -1), torch.stack((h * qd1, torch.zeros_like(h)), -1)), -2
+    )
+
+
+def gravity_vector(q: torch.Tensor, p: PlantParams) -> torch.Tensor:
+    """G(q) [..., 2] (it enters ẍ with a plus sign: M q̈ = τ − C q̇ + G − F)."""
+    _check_last_dim("q", q, 2)
+    (m1, m2), (l1, _), (r1, r2) = p.m, p.l, p.r
+    s1, s12 = torch.sin(q[..., 0]), torch.sin(q[..., 0] + q[..., 1])
+    g1 = -m1 * p.g * r1 * s1 - m2 * p.g * (l1 * s1 + r2 * s12)
+    g2 = -m2 * p.g * r2 * s12
+    return torch.stack((g1, g2), -1)
+
+
+def friction_vector(qd: torch.Tensor, p: PlantParams) -> torch.Tensor:
+    """F(q̇) [..., 2] = b·q̇ + cf·arctan(100 q̇) (viscous plus smooth Coulomb friction)."""
+    _check_last_dim("qd", qd, 2)
+    b = qd.new_tensor(p.b)
+    cf = qd.new_tensor(p.cf)
+    return b * qd + cf * torch.atan(100 * qd)
+
+
+def forward_dynamics(state: torch.Tensor, torque: torch.Tensor, p: PlantParams) -> torch.Tensor:
+    """ẋ = f(x, τ) [..., 4] for the state ``x`` [..., 4] under the joint torque ``τ`` [..., 2] (no clipping)."""
+    _check_last_dim("state", state, 4)
+    _check_last_dim("torque", torque, 2)
+    q, qd = state[..., :2], state[..., 2:]
+    m = mass_matrix(q, p)
+    c = coriolis_matrix(q, qd, p)
+    rhs = torque - (c @ qd.unsqueeze(-1)).squeeze(-1) + gravity_vector(q, p) - friction_vector(qd, p)
+    # M⁻¹ rhs via the 2×2 adjugate: exact, batched and cheaper than a general solve
+    m11, m12, m22 = m[..., 0, 0], m[..., 0, 1], m[..., 1, 1]
+    det = m11 * m22 - m12 * m12
+    qdd1 = (m22 * rhs[..., 0] - m12 * rhs[..., 1]) / det
+    qdd2 = (m11 * rhs[..., 1] - m12 * rhs[..., 0]) / det
+    return torch.cat((qd, torch.stack((qdd1, qdd2), -1)), -1)
+
+
+def clip_torque(torque: torch.Tensor, p: PlantParams) -> torch.Tensor:
+    """Clip each joint's torque to ±``p.torque_limit`` (what the official simulator applies)."""
+    limit = torque.new_tensor(p.torque_limit)
+    return torch.maximum(torch.minimum(torque, limit), -limit)
+
+
+def step(
+    state: torch.Tensor,
+    torque: torch.Tensor,
+    p: PlantParams,
+    dt: float,
+    integrator: Integrator = "rk4",
+) -> torch.Tensor:
+    """One zero-order-hold integration step ``x ← x + dt·k`` after clipping τ to ±torque limit on both joints.
+
+    RK4: ``k = (k1 + 2(k2 + k3) + k4)/6`` with ``k1 = f(x)``, ``k2 = f(x + dt/2·k1)``, ``k3 = f(x + dt/2·k2)``,
+    ``k4 = f(x + dt·k3)``; Euler: ``k = f(x)`` (``Simulator.step`` of RealAIGym).
+    """
+    if not dt > 0:
+        raise ValueError(f"dt must be > 0, got {dt!r}")
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"unknown integrator {integrator!r}; allowed: {list(INTEGRATORS)}")
+    tau = clip_torque(torque, p)
+    k1 = forward_dynamics(state, tau, p)
+    if integrator == "euler":
+        return state + dt * k1
+    k2 = forward_dynamics(state + 0.5 * dt * k1, tau, p)
+    k3 = forward_dynamics(state + 0.5 * dt * k2, tau, p)
+    k4 = forward_dynamics(state + dt * k3, tau, p)
+    return state + dt * (k1 + 2 * (k2 + k3) + k4) / 6
+
+
+def forward_kinematics(q: torch.Tensor, p: PlantParams) -> tuple[torch.Tensor, torch.Tensor]:
+    """Elbow and end-effector positions ``(x, y)`` [..., 2] with the base at the origin and y pointing up.
+
+    ``ee1 = (l1 sin q1, −l1 cos q1)``, ``ee2 = ee1 + (l2 sin(q1 + q2), −l2 cos(q1 + q2))``.
+    """
+    _check_last_dim("q", q, 2)
+    l1, l2 = p.l
+    q1, q12 = q[..., 0], q[..., 0] + q[..., 1]
+    elbow = torch.stack((l1 * torch.sin(q1), -l1 * torch.cos(q1)), -1)
+    ee = elbow + torch.stack((l2 * torch.sin(q12), -l2 * torch.cos(q12)), -1)
+    return elbow, ee
+
+
+def end_effector_height(state: torch.Tensor, p: PlantParams) -> torch.Tensor:
+    """y_ee = −l1 cos q1 − l2 cos(q1 + q2) [...], from a state [..., 4] or joint angles [..., 2]."""
+    if not isinstance(state, torch.Tensor) or state.ndim == 0 or state.shape[-1] not in (2, 4):
+        shape = tuple(state.shape) if isinstance(state, torch.Tensor) else type(state).__name__
+        raise ValueError(f"state must have shape [..., 4] (or joint angles [..., 2]), got {shape}")
+    q1, q12 = state[..., 0], state[..., 0] + state[..., 1]
+    return -p.l[0] * torch.cos(q1) - p.l[1] * torch.cos(q12)

@@ -1,0 +1,135 @@
+"""Pure observation, normalisation and reward maths shared by the transforms and the deployed controllers.
+
+Tensors in, tensors out, batched over any leading dimensions. The transforms in this package wrap these
+functions for torchrl; the evaluation controllers call them directly, so a policy sees exactly the same
+observation in training and at evaluation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+
+__all__ = [
+    "ENCODINGS",
+    "encode_angles",
+    "encode_observation",
+    "normalize_observation",
+    "normalize_velocity",
+    "observation_dim",
+    "quadratic_cost_reward",
+    "update_running_moments",
+    "wrap_angle_realaigym",
+    "wrap_to_pi",
+    "wrapped_state_error",
+]
+
+#: Angle encodings: ``"realaigym"`` is ``(q mod 2π − π)/π`` per joint (the RealAIGym gym env's
+#: ``state_representation=2``, needed to run the authors' released policies; it jumps by 2 at ``q = 0``, which
+#: for ``q2`` is the goal); ``"trig"`` is ``(cos q1, sin q1, cos q2, sin q2)`` (continuous).
+ENCODINGS: tuple[str, ...] = ("realaigym", "trig")
+
+TWO_PI = 2 * math.pi
+
+
+def _check_encoding(encoding: str) -> None:
+    if encoding not in ENCODINGS:
+        raise ValueError(f"unknown angle encoding {encoding!r}; allowed: {list(ENCODINGS)}")
+
+
+def wrap_to_pi(x: torch.Tensor) -> torch.Tensor:
+    """Wrap angles to [−π, π)."""
+    return torch.remainder(x + math.pi, TWO_PI) - math.pi
+
+
+def wrap_angle_realaigym(q: torch.Tensor) -> torch.Tensor:
+    """RealAIGym's angle scaling ``(q mod 2π − π)/π`` ∈ [−1, 1): 0 at q = π (upright), ±1 at q = 0."""
+    return (torch.remainder(q, TWO_PI) - math.pi) / math.pi
+
+
+def encode_angles(q: torch.Tensor, encoding: str = "realaigym") -> torch.Tensor:
+    """Encode the joint angles ``q`` [..., 2] as [..., 2] (``"realaigym"``) or [..., 4] (``"trig"``)."""
+    _check_encoding(encoding)
+    if encoding == "realaigym":
+        return wrap_angle_realaigym(q)
+    cos, sin = torch.cos(q), torch.sin(q)
+    return torch.stack((cos[..., 0], sin[..., 0], cos[..., 1], sin[..., 1]), -1)
+
+
+def normalize_velocity(qd: torch.Tensor, max_velocity: float) -> torch.Tensor:
+    """``clip(q̇, ±v_max)/v_max`` ∈ [−1, 1]."""
+    if not max_velocity > 0:
+        raise ValueError(f"max_velocity must be > 0, got {max_velocity!r}")
+    return qd.clamp(-max_velocity, max_velocity) / max_velocity
+
+
+def observation_dim(encoding: str) -> int:
+    """Size of :func:`encode_observation`'s output: 4 for ``"realaigym"``, 6 for ``"trig"``."""
+    _check_encoding(encoding)
+    return 4 if encoding == "realaigym" else 6
+
+
+def encode_observation(state: torch.Tensor, encoding: str = "realaigym", max_velocity: float = 30.0) -> torch.Tensor:
+    """The policy observation of a raw state ``(q1, q2, q̇1, q̇2)`` [..., 4]: encoded angles, then normalised velocities."""
+    if state.ndim == 0 or state.shape[-1] != 4:
+        raise ValueError(f"state must have shape [..., 4] (q1, q2, q1dot, q2dot), got {tuple(state.shape)}")
+    return torch.cat((encode_angles(state[..., :2], encoding), normalize_velocity(state[..., 2:], max_velocity)), -1)
+
+
+def normalize_observation(
+    obs: torch.Tensor, mean: torch.Tensor, var: torch.Tensor, eps: float = 1e-8, clip: float = 10.0
+) -> torch.Tensor:
+    """SB3 ``VecNormalize``: ``clip((o − μ)/sqrt(σ² + ε), ±clip)``."""
+    return ((obs - mean) / torch.sqrt(var + eps)).clamp(-clip, clip)
+
+
+def update_running_moments(
+    mean: torch.Tensor, var: torch.Tensor, count: torch.Tensor | float, batch: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Exact parallel update of cumulative mean and (population) variance (SB3 ``RunningMeanStd.update``).
+
+    With the batch moments (μ_b, σ²_b, n_b) of ``batch`` [..., D] (flattened over its leading dims):
+    ``δ = μ_b − μ``, ``n' = n + n_b``, ``μ' = μ + δ n_b/n'``,
+    ``σ²' = (σ² n + σ²_b n_b + δ² n n_b/n')/n'``. SB3 starts the count at 1e-4.
+    """
+    flat = batch.reshape(-1, batch.shape[-1]).to(mean.dtype)
+    n_b = flat.shape[0]
+    if n_b == 0:
+        return mean, var, torch.as_tensor(count, dtype=mean.dtype, device=mean.device)
+    batch_mean = flat.mean(0)
+    batch_var = flat.var(0, unbiased=False)
+    count = torch.as_tensor(count, dtype=mean.dtype, device=mean.device)
+    total = count + n_b
+    delta = batch_mean - mean
+    new_mean = mean + delta * (n_b / total)
+    m2 = var * count + batch_var * n_b + delta.square() * count * n_b / total
+    return new_mean, m2 / total, total
+
+
+def wrapped_state_error(state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+    """``e = (wrap(q − g_q), q̇ − g_q̇)`` [..., 4] with angle differences wrapped to [−π, π)."""
+    diff = state - goal
+    return torch.cat((wrap_to_pi(diff[..., :2]), diff[..., 2:]), -1)
+
+
+def quadratic_cost_reward(
+    state: torch.Tensor,
+    torque: torch.Tensor,
+    goal: torch.Tensor,
+    q_weights: torch.Tensor | Sequence[float],
+    r_weight: float,
+    alpha: float,
+) -> torch.Tensor:
+    """``r = −α [eᵀ Q e + R·|τ|²]`` [..., 1] with ``e`` from :func:`wrapped_state_error` and diagonal ``Q``.
+
+    ``torque`` [..., k] is the applied torque (the actuated joint's, or both joints'); ICRA 2025 uses
+    α = 0.001, Q = diag(100, 100, 4, 2), R = 0, g = (π, 0, 0, 0).
+    """
+    q_weights = torch.as_tensor(q_weights, dtype=state.dtype, device=state.device)
+    err = wrapped_state_error(state, goal)
+    cost = (q_weights * err.square()).sum(-1, keepdim=True)
+    if r_weight:
+        cost = cost + r_weight * torque.to(state.dtype).square().sum(-1, keepdim=True)
+    return -alpha * cost
