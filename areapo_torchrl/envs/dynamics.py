@@ -138,14 +138,32 @@ def _check_last_dim(name: str, x: torch.Tensor, size: int) -> None:
         raise ValueError(f"{name} must have shape [..., {size}], got {tuple(x.shape)}")
 
 
+def _mass_entries(q2: torch.Tensor, p: PlantParams) -> tuple[torch.Tensor, torch.Tensor, float]:
+    """(M11, M12, M22): M is symmetric and depends on q2 only; M22 is a constant."""
+    m2, l1, r2, (I1, I2) = p.m[1], p.l[0], p.r[1], p.I
+    cos2 = torch.cos(q2)
+    m11 = I1 + I2 + m2 * l1**2 + 2 * m2 * l1 * r2 * cos2 + p.gr**2 * p.Ir + p.Ir
+    m12 = I2 + m2 * l1 * r2 * cos2 - p.gr * p.Ir
+    return m11, m12, I2 + p.gr**2 * p.Ir
+
+
+def _gravity_entries(q1: torch.Tensor, q2: torch.Tensor, p: PlantParams) -> tuple[torch.Tensor, torch.Tensor]:
+    """(G1, G2)."""
+    (m1, m2), (l1, _), (r1, r2) = p.m, p.l, p.r
+    sin1, sin12 = torch.sin(q1), torch.sin(q1 + q2)
+    return -m1 * p.g * r1 * sin1 - m2 * p.g * (l1 * sin1 + r2 * sin12), -m2 * p.g * r2 * sin12
+
+
+def _coriolis_factor(q2: torch.Tensor, p: PlantParams) -> torch.Tensor:
+    """h = m2 l1 r2 sin q2, so that C = [[−2h q̇2, −h q̇2], [h q̇1, 0]]."""
+    return p.m[1] * p.l[0] * p.r[1] * torch.sin(q2)
+
+
 def mass_matrix(q: torch.Tensor, p: PlantParams) -> torch.Tensor:
     """M(q) [..., 2, 2] from the joint angles ``q`` [..., 2]."""
     _check_last_dim("q", q, 2)
-    (m1, m2), (l1, _), (_, r2), (I1, I2) = p.m, p.l, p.r, p.I
-    c2 = torch.cos(q[..., 1])
-    m11 = I1 + I2 + m2 * l1**2 + 2 * m2 * l1 * r2 * c2 + p.gr**2 * p.Ir + p.Ir
-    m12 = I2 + m2 * l1 * r2 * c2 - p.gr * p.Ir
-    m22 = torch.full_like(m11, I2 + p.gr**2 * p.Ir)
+    m11, m12, m22 = _mass_entries(q[..., 1], p)
+    m22 = torch.full_like(m11, m22)
     return torch.stack((torch.stack((m11, m12), -1), torch.stack((m12, m22), -1)), -2)
 
 
@@ -153,7 +171,7 @@ def coriolis_matrix(q: torch.Tensor, qd: torch.Tensor, p: PlantParams) -> torch.
     """C(q, q̇) [..., 2, 2]."""
     _check_last_dim("q", q, 2)
     _check_last_dim("qd", qd, 2)
-    h = p.m[1] * p.l[0] * p.r[1] * torch.sin(q[..., 1])
+    h = _coriolis_factor(q[..., 1], p)
     qd1, qd2 = qd[..., 0], qd[..., 1]
     return torch.stack(
         (torch.stack((-2 * h * qd2, -h * qd2), -1), torch.stack((h * qd1, torch.zeros_like(h)), -1)), -2
@@ -163,11 +181,7 @@ def coriolis_matrix(q: torch.Tensor, qd: torch.Tensor, p: PlantParams) -> torch.
 def gravity_vector(q: torch.Tensor, p: PlantParams) -> torch.Tensor:
     """G(q) [..., 2] (it enters ẍ with a plus sign: M q̈ = τ − C q̇ + G − F)."""
     _check_last_dim("q", q, 2)
-    (m1, m2), (l1, _), (r1, r2) = p.m, p.l, p.r
-    s1, s12 = torch.sin(q[..., 0]), torch.sin(q[..., 0] + q[..., 1])
-    g1 = -m1 * p.g * r1 * s1 - m2 * p.g * (l1 * s1 + r2 * s12)
-    g2 = -m2 * p.g * r2 * s12
-    return torch.stack((g1, g2), -1)
+    return torch.stack(_gravity_entries(q[..., 0], q[..., 1], p), -1)
 
 
 def friction_vector(qd: torch.Tensor, p: PlantParams) -> torch.Tensor:
@@ -178,24 +192,43 @@ def friction_vector(qd: torch.Tensor, p: PlantParams) -> torch.Tensor:
     return b * qd + cf * torch.atan(100 * qd)
 
 
+def _joint_accelerations(
+    q1: torch.Tensor,
+    q2: torch.Tensor,
+    qd1: torch.Tensor,
+    qd2: torch.Tensor,
+    tau1: torch.Tensor,
+    tau2: torch.Tensor,
+    p: PlantParams,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """q̈ = M⁻¹ (τ − C q̇ + G − F) per component, with no 2×2 tensors (a short chain of elementwise ops).
+
+    (C q̇)1 = −h q̇2 (2 q̇1 + q̇2), (C q̇)2 = h q̇1²; M⁻¹ by the 2×2 adjugate.
+    """
+    m11, m12, m22 = _mass_entries(q2, p)
+    g1, g2 = _gravity_entries(q1, q2, p)
+    h = _coriolis_factor(q2, p)
+    rhs1 = tau1 + h * qd2 * (2 * qd1 + qd2) + g1
+    rhs2 = tau2 - h * qd1 * qd1 + g2
+    if p.b != (0.0, 0.0) or p.cf != (0.0, 0.0):
+        rhs1 = rhs1 - (p.b[0] * qd1 + p.cf[0] * torch.atan(100 * qd1))
+        rhs2 = rhs2 - (p.b[1] * qd2 + p.cf[1] * torch.atan(100 * qd2))
+    det = m11 * m22 - m12 * m12
+    return (m22 * rhs1 - m12 * rhs2) / det, (m11 * rhs2 - m12 * rhs1) / det
+
+
 def forward_dynamics(state: torch.Tensor, torque: torch.Tensor, p: PlantParams) -> torch.Tensor:
-    """ẋ = f(x, τ) [..., 4] for the state ``x`` [..., 4] under the joint torque ``τ`` [..., 2] (no clipping)."""
+    """ẋ = f(x, τ) = (q̇, M⁻¹(τ − C q̇ + G − F)) [..., 4] for the state [..., 4] and joint torque [..., 2] (no clip)."""
     _check_last_dim("state", state, 4)
     _check_last_dim("torque", torque, 2)
-    q, qd = state[..., :2], state[..., 2:]
-    m = mass_matrix(q, p)
-    c = coriolis_matrix(q, qd, p)
-    rhs = torque - (c @ qd.unsqueeze(-1)).squeeze(-1) + gravity_vector(q, p) - friction_vector(qd, p)
-    # M⁻¹ rhs via the 2×2 adjugate: exact, batched and cheaper than a general solve
-    m11, m12, m22 = m[..., 0, 0], m[..., 0, 1], m[..., 1, 1]
-    det = m11 * m22 - m12 * m12
-    qdd1 = (m22 * rhs[..., 0] - m12 * rhs[..., 1]) / det
-    qdd2 = (m11 * rhs[..., 1] - m12 * rhs[..., 0]) / det
-    return torch.cat((qd, torch.stack((qdd1, qdd2), -1)), -1)
+    q1, q2, qd1, qd2 = state.unbind(-1)
+    qdd1, qdd2 = _joint_accelerations(q1, q2, qd1, qd2, *torque.unbind(-1), p)
+    return torch.stack((qd1, qd2, qdd1, qdd2), -1)
 
 
 def clip_torque(torque: torch.Tensor, p: PlantParams) -> torch.Tensor:
     """Clip each joint's torque to ±``p.torque_limit`` (what the official simulator applies)."""
+    _check_last_dim("torque", torque, 2)
     limit = torque.new_tensor(p.torque_limit)
     return torch.maximum(torch.minimum(torque, limit), -limit)
 
@@ -210,20 +243,30 @@ def step(
     """One zero-order-hold integration step ``x ← x + dt·k`` after clipping τ to ±torque limit on both joints.
 
     RK4: ``k = (k1 + 2(k2 + k3) + k4)/6`` with ``k1 = f(x)``, ``k2 = f(x + dt/2·k1)``, ``k3 = f(x + dt/2·k2)``,
-    ``k4 = f(x + dt·k3)``; Euler: ``k = f(x)`` (``Simulator.step`` of RealAIGym).
+    ``k4 = f(x + dt·k3)``; Euler: ``k = f(x)`` (``Simulator.step`` of RealAIGym). The stages run on the state's
+    unbound columns, which keeps the step a short chain of elementwise kernels.
     """
     if not dt > 0:
         raise ValueError(f"dt must be > 0, got {dt!r}")
     if integrator not in INTEGRATORS:
         raise ValueError(f"unknown integrator {integrator!r}; allowed: {list(INTEGRATORS)}")
-    tau = clip_torque(torque, p)
-    k1 = forward_dynamics(state, tau, p)
+    _check_last_dim("state", state, 4)
+    tau1, tau2 = clip_torque(torque, p).unbind(-1)
+    q1, q2, w1, w2 = state.unbind(-1)
+
+    def f(dq1, dq2, dw1, dw2, scale):  # f at x + scale·(dq1, dq2, dw1, dw2): returns (q̇1, q̇2, q̈1, q̈2)
+        v1, v2 = w1 + scale * dw1, w2 + scale * dw2
+        return (v1, v2, *_joint_accelerations(q1 + scale * dq1, q2 + scale * dq2, v1, v2, tau1, tau2, p))
+
+    k1 = (w1, w2, *_joint_accelerations(q1, q2, w1, w2, tau1, tau2, p))
     if integrator == "euler":
-        return state + dt * k1
-    k2 = forward_dynamics(state + 0.5 * dt * k1, tau, p)
-    k3 = forward_dynamics(state + 0.5 * dt * k2, tau, p)
-    k4 = forward_dynamics(state + dt * k3, tau, p)
-    return state + dt * (k1 + 2 * (k2 + k3) + k4) / 6
+        k = k1
+    else:
+        k2 = f(*k1, 0.5 * dt)
+        k3 = f(*k2, 0.5 * dt)
+        k4 = f(*k3, dt)
+        k = tuple((a + 2 * (b + c) + d) / 6 for a, b, c, d in zip(k1, k2, k3, k4))
+    return torch.stack(tuple(x + dt * dx for x, dx in zip((q1, q2, w1, w2), k)), -1)
 
 
 def forward_kinematics(q: torch.Tensor, p: PlantParams) -> tuple[torch.Tensor, torch.Tensor]:

@@ -72,7 +72,10 @@ def observation_dim(encoding: str) -> int:
 
 
 def encode_observation(state: torch.Tensor, encoding: str = "realaigym", max_velocity: float = 30.0) -> torch.Tensor:
-    """The policy observation of a raw state ``(q1, q2, q̇1, q̇2)`` [..., 4]: encoded angles, then normalised velocities."""
+    """The policy observation of a raw state ``(q1, q2, q̇1, q̇2)`` [..., 4].
+
+    Encoded angles (:func:`encode_angles`), then normalised velocities (:func:`normalize_velocity`).
+    """
     if state.ndim == 0 or state.shape[-1] != 4:
         raise ValueError(f"state must have shape [..., 4] (q1, q2, q1dot, q2dot), got {tuple(state.shape)}")
     return torch.cat((encode_angles(state[..., :2], encoding), normalize_velocity(state[..., 2:], max_velocity)), -1)
@@ -99,7 +102,7 @@ def update_running_moments(
     if n_b == 0:
         return mean, var, torch.as_tensor(count, dtype=mean.dtype, device=mean.device)
     batch_mean = flat.mean(0)
-    batch_var = flat.var(0, unbiased=False)
+    batch_var = (flat - batch_mean).square().mean(0)  # two-pass, as numpy's var (much faster than Tensor.var here)
     count = torch.as_tensor(count, dtype=mean.dtype, device=mean.device)
     total = count + n_b
     delta = batch_mean - mean
