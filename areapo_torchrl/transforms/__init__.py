@@ -1,1 +1,36 @@
-"""transforms."""
+"""torchrl transforms of the AR-EAPO double-pendulum MDP (one concept per module) and their pure maths.
+
+Training order (what :func:`areapo_torchrl.envs.make_training_env` composes): :class:`GaussianReset`,
+:class:`AngleEncoding`, :class:`VelocityNormalization`, :class:`QuadraticCostReward`, (``StepCounter``),
+:class:`BernoulliTruncation`, :class:`RunningObservationNorm`, ``InitTracker``.
+"""
+
+from areapo_torchrl.transforms.angle_encoding import AngleEncoding
+from areapo_torchrl.transforms.gaussian_reset import RESET_PRESETS, GaussianReset
+from areapo_torchrl.transforms.observation_normalization import RunningObservationNorm
+from areapo_torchrl.transforms.quadratic_cost_reward import REWARD_PRESETS, QuadraticCostReward
+from areapo_torchrl.transforms.random_truncation import (
+    P_TRUNC_ICRA2025,
+    P_TRUNC_IROS2024,
+    BernoulliTruncation,
+)
+from areapo_torchrl.transforms.velocity_normalization import (
+    MAX_VELOCITY_V2,
+    MAX_VELOCITY_V3,
+    VelocityNormalization,
+)
+
+__all__ = [
+    "MAX_VELOCITY_V2",
+    "MAX_VELOCITY_V3",
+    "P_TRUNC_ICRA2025",
+    "P_TRUNC_IROS2024",
+    "RESET_PRESETS",
+    "REWARD_PRESETS",
+    "AngleEncoding",
+    "BernoulliTruncation",
+    "GaussianReset",
+    "QuadraticCostReward",
+    "RunningObservationNorm",
+    "VelocityNormalization",
+]

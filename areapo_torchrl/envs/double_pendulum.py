@@ -1,0 +1,330 @@
+"""Batched, stateless torchrl environment of the RealAIGym double pendulum (acrobot, pendubot, both joints).
+
+The physical state ``x = (q1, q2, q̇1, q̇2)`` travels in the tensordict under ``"state"`` (raw and unwrapped,
+declared in both the observation and the state spec), so the env reads it back at every step: transforms
+must write their features to new keys (``"observation"``) and never overwrite ``"state"``, except a reset
+transform at reset time. One step is one zero-order-hold integration step of :func:`~.dynamics.step`:
+
+    τ = S·a                 (S maps the normalised action a ∈ [−1, 1]^k onto the actuated joints, scaled by
+                             their torque limits; the passive joint gets 0)
+    τ ← clip(τ, ±τ_max)     (both joints, as the official simulator)
+    x' = x + dt·k(x, τ)     (RK4 or Euler)
+
+The task is continuing: ``terminated`` is always False, ``truncated`` is False here and set by transforms
+(:class:`~areapo_torchrl.transforms.BernoulliTruncation`, ``StepCounter``), ``done = terminated | truncated``.
+The base reward is 0: the task reward is a transform
+(:class:`~areapo_torchrl.transforms.QuadraticCostReward`), computed from ``("next", "state")`` and
+``("next", "applied_torque")``, the clipped 2-joint torque that drove the step.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable, Sequence
+from typing import Literal
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from areapo_torchrl.envs.dynamics import INTEGRATORS, PlantParams, clip_torque, step
+
+__all__ = [
+    "ACTION_MODES",
+    "ACTUATED_JOINTS",
+    "ROBOTS",
+    "DoublePendulumEnv",
+    "NonFiniteStateError",
+    "action_to_joint_torque",
+    "advance",
+    "compiled_advance",
+    "resolve_plant",
+]
+
+#: Robots and the joints they actuate (0 = shoulder, 1 = elbow).
+ACTUATED_JOINTS: dict[str, tuple[int, ...]] = {"acrobot": (1,), "pendubot": (0,), "double_pendulum": (0, 1)}
+ROBOTS: tuple[str, ...] = tuple(ACTUATED_JOINTS)
+#: ``"normalized"``: action a ∈ [−1, 1] on the actuated joint(s), τ = limit·a. ``"joint_torque"``: action is
+#: the full 2-joint torque in N m (what the evaluation protocol's reset controller applies to both joints).
+ACTION_MODES: tuple[str, ...] = ("normalized", "joint_torque")
+_DTYPES = (torch.float32, torch.float64)
+
+ActionMode = Literal["normalized", "joint_torque"]
+
+
+class NonFiniteStateError(FloatingPointError):
+    """A simulated state became NaN or infinite; ``indices`` holds the batch indices of the bad rows."""
+
+    def __init__(self, message: str, indices: list[tuple[int, ...]]):
+        super().__init__(message)
+        self.indices = indices
+
+
+def resolve_plant(plant: str | PlantParams) -> PlantParams:
+    """A :class:`PlantParams` from a preset name (see ``PlantParams.presets()``) or a ``PlantParams``."""
+    if isinstance(plant, PlantParams):
+        return plant
+    if isinstance(plant, str):
+        return PlantParams.from_preset(plant)
+    raise TypeError(f"plant must be a preset name {list(PlantParams.presets())} or a PlantParams, got {plant!r}")
+
+
+def action_to_joint_torque(action: torch.Tensor, action_to_torque: torch.Tensor, plant: PlantParams) -> torch.Tensor:
+    """``τ = clip(a·S, ±τ_max)`` [..., 2] for the action [..., k] and the map ``S`` [k, 2].
+
+    ``a·S`` is a broadcast sum, bit-identical to ``a @ S`` (each output has at most one non-zero product), so
+    that ``torch.compile`` can fuse it with the dynamics.
+    """
+    return clip_torque((action.unsqueeze(-1) * action_to_torque).sum(-2), plant)
+
+
+def advance(
+    state: torch.Tensor,
+    action: torch.Tensor,
+    action_to_torque: torch.Tensor,
+    plant: PlantParams,
+    dt: float,
+    integrator: str,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """One env step, pure: ``τ = clip(a·S)``, ``x' = step(x, τ)``; returns (τ, x', all finite)."""
+    torque = action_to_joint_torque(action.to(state.dtype), action_to_torque, plant)
+    next_state = step(state, torque, plant, dt, integrator)
+    return torque, next_state, torch.isfinite(next_state).all()
+
+
+@functools.cache
+def compiled_advance() -> Callable[..., tuple[torch.Tensor, torch.Tensor, torch.Tensor]]:
+    """:func:`advance` under ``torch.compile`` (created once, shared by every env)."""
+    # one compiled function for all envs; dynamo specialises it per plant, dt, integrator and dtype (and, after
+    # the second batch shape it sees, compiles a shape-generic kernel)
+    return torch.compile(advance)
+
+
+def _check_choice(name: str, value: object, allowed: Sequence[str]) -> None:
+    if value not in allowed:
+        raise ValueError(f"unknown {name} {value!r}; allowed: {list(allowed)}")
+
+
+def _check_dt(dt: float) -> float:
+    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
+        raise ValueError(f"dt must be a finite number > 0 (seconds), got {dt!r}")
+    return float(dt)
+
+
+class DoublePendulumEnv(EnvBase):
+    """Vectorised RealAIGym double pendulum (stateless: the state travels in the tensordict).
+
+    Args:
+        robot: ``"acrobot"`` (elbow actuated), ``"pendubot"`` (shoulder actuated) or ``"double_pendulum"``
+            (both joints).
+        plant: a preset name of :meth:`PlantParams.presets` or a :class:`PlantParams`. Default: the ICRA 2025
+            simulation plant ``"design_C.1/model_1.1"`` (frictionless, ±6 N m on both joints).
+        dt: integration (= control) step in seconds; default 0.002 s, the evaluation rate (training: 0.01 s).
+        integrator: ``"rk4"`` or ``"euler"``.
+        batch_size: any shape (``()`` for a single pendulum); the env is batch-locked.
+        device, dtype: where and in which precision (float32 or float64) the state lives.
+        action_mode: ``"normalized"`` (default): action [..., k] ∈ [−1, 1] on the k actuated joints
+            (k = 1, or 2 for ``double_pendulum``), joint torque = ``torque_limit[j]·a``, 0 on the passive one.
+            ``"joint_torque"``: action [..., 2] is the full joint torque in N m for both joints (clipped to
+            ±torque_limit), e.g. for a controller that also drives the passive joint.
+        initial_state: the state every reset returns before any reset transform (default: hanging at rest,
+            the evaluation protocol's ``x0``); 4 numbers.
+        check_finite: if True (default), a step that produces a NaN/inf state raises
+            :class:`NonFiniteStateError` naming the batch indices; if False, no check is made (faster; the
+            caller is responsible).
+        compile_dynamics: if True, the step (torque mapping, clip, integration, finiteness test) runs as one
+            ``torch.compile``-d kernel of :func:`advance` (same maths, fused; the first step of each new
+            shape/dtype/plant compiles for a few seconds). False (default): eager.
+        seed: seeds :attr:`generator` (the env's random stream, shared by the package's random transforms
+            that were given no generator of their own); None draws a seed from torch's global RNG.
+
+    Keys: ``"state"`` [..., 4] (raw, unwrapped), ``"applied_torque"`` [..., 2] (the clipped joint torque of
+    the last step; 0 after a reset), ``"action"``, ``"reward"`` (0; see the module docstring), ``"done"``,
+    ``"terminated"`` (always False), ``"truncated"``.
+
+    ``reset(td, set_state=True)`` starts from ``td["state"]`` instead of ``initial_state`` (a reset
+    transform such as :class:`~areapo_torchrl.transforms.GaussianReset` still overrides it).
+    """
+
+    batch_locked = True
+    _supports_set_state = True
+
+    def __init__(
+        self,
+        robot: str = "acrobot",
+        plant: str | PlantParams = "design_C.1/model_1.1",
+        *,
+        dt: float = 0.002,
+        integrator: str = "rk4",
+        batch_size: Sequence[int] | torch.Size | int = (),
+        device: torch.device | str = "cpu",
+        dtype: torch.dtype = torch.float32,
+        action_mode: ActionMode = "normalized",
+        initial_state: Sequence[float] = (0.0, 0.0, 0.0, 0.0),
+        check_finite: bool = True,
+        compile_dynamics: bool = False,
+        seed: int | None = None,
+    ):
+        _check_choice("robot", robot, ROBOTS)
+        _check_choice("integrator", integrator, INTEGRATORS)
+        _check_choice("action_mode", action_mode, ACTION_MODES)
+        if dtype not in _DTYPES:
+            raise TypeError(f"dtype must be one of {list(_DTYPES)}, got {dtype!r}")
+        if isinstance(batch_size, int):
+            batch_size = (batch_size,)
+        batch_size = torch.Size(batch_size)
+        if any(n <= 0 for n in batch_size):
+            raise ValueError(f"batch_size entries must be > 0, got {tuple(batch_size)}")
+        device = torch.device(device)
+        super().__init__(device=device, batch_size=batch_size)
+        self.robot = robot
+        self.plant = resolve_plant(plant)
+        self.dt = _check_dt(dt)
+        self.integrator = integrator
+        self.dtype = dtype
+        self.action_mode = action_mode
+        self.check_finite = bool(check_finite)
+        self.compile_dynamics = bool(compile_dynamics)
+        self.actuated_joints = ACTUATED_JOINTS[robot]
+        initial = torch.as_tensor(initial_state, dtype=dtype, device=device)
+        if initial.shape != (4,) or not torch.isfinite(initial).all():
+            raise ValueError(f"initial_state must be 4 finite numbers (q1, q2, q1dot, q2dot), got {initial_state!r}")
+        self.register_buffer("initial_state", initial)
+        self.register_buffer("action_to_torque", self._action_to_torque_matrix())
+        self.generator = torch.Generator(device=device)
+        self._make_specs()
+        if seed is None:
+            seed = int(torch.randint(0, 2**62, (), dtype=torch.int64).item())
+        self.set_seed(seed)
+
+    # ----------------------------------------------------------------------------------------- set-up
+    @property
+    def action_dim(self) -> int:
+        """Last dimension of the action: 2 in ``joint_torque`` mode, else the number of actuated joints."""
+        return 2 if self.action_mode == "joint_torque" else len(self.actuated_joints)
+
+    @property
+    def torque_limit(self) -> tuple[float, ...]:
+        """|τ| bound of each action entry in N m (the plant's limit of the joint it drives)."""
+        joints = (0, 1) if self.action_mode == "joint_torque" else self.actuated_joints
+        return tuple(float(self.plant.torque_limit[j]) for j in joints)
+
+    def _action_to_torque_matrix(self) -> torch.Tensor:
+        """S [k, 2] with τ = a @ S: row i puts limit_j·a_i on joint j = actuated_joints[i] (N m: I)."""
+        if self.action_mode == "joint_torque":
+            return torch.eye(2, dtype=self.dtype, device=self.device)
+        s = torch.zeros(len(self.actuated_joints), 2, dtype=self.dtype, device=self.device)
+        for row, joint in enumerate(self.actuated_joints):
+            s[row, joint] = self.plant.torque_limit[joint]
+        return s
+
+    def _make_specs(self) -> None:
+        bs, dev, dt = self.batch_size, self.device, self.dtype
+        state = Unbounded(shape=(*bs, 4), dtype=dt, device=dev)
+        self.observation_spec = Composite(
+            state=state, applied_torque=Unbounded(shape=(*bs, 2), dtype=dt, device=dev), shape=bs, device=dev
+        )
+        self.state_spec = Composite(state=state.clone(), shape=bs, device=dev)
+        if self.action_mode == "joint_torque":
+            low, high = -torch.tensor(self.torque_limit), torch.tensor(self.torque_limit)
+            low, high = low.expand(*bs, 2), high.expand(*bs, 2)
+        else:
+            low, high = -1.0, 1.0
+        self.action_spec = Bounded(low=low, high=high, shape=(*bs, self.action_dim), dtype=dt, device=dev)
+        self.reward_spec = Unbounded(shape=(*bs, 1), dtype=dt, device=dev)
+        flag = Categorical(2, shape=(*bs, 1), dtype=torch.bool, device=dev)
+        self.done_spec = Composite(done=flag, terminated=flag.clone(), truncated=flag.clone(), shape=bs, device=dev)
+
+    def _set_seed(self, seed: int | None) -> None:
+        if seed is None:
+            self.generator.seed()
+        else:
+            self.generator.manual_seed(int(seed))
+
+    # ------------------------------------------------------------------------------------ dynamics
+    def joint_torque(self, action: torch.Tensor) -> torch.Tensor:
+        """The clipped 2-joint torque [..., 2] (N m) that ``action`` [..., action_dim] applies."""
+        if not isinstance(action, torch.Tensor):
+            raise TypeError(f"action must be a torch.Tensor, got {type(action).__name__}")
+        if action.ndim == 0 or action.shape[-1] != self.action_dim:
+            raise ValueError(
+                f"action must have shape [..., {self.action_dim}] for robot={self.robot!r}, "
+                f"action_mode={self.action_mode!r}; got {tuple(action.shape)}"
+            )
+        return action_to_joint_torque(action.to(self.dtype), self.action_to_torque, self.plant)
+
+    def _check_input(self, name: str, x: torch.Tensor, size: int) -> None:
+        if x.device != self.device:
+            raise ValueError(f"{name} is on device {x.device}, but the env runs on {self.device}")
+        if x.shape != (*self.batch_size, size):
+            raise ValueError(f"{name} must have shape {(*self.batch_size, size)}, got {tuple(x.shape)}")
+
+    def _raise_non_finite(self, next_state: torch.Tensor, state: torch.Tensor, torque: torch.Tensor) -> None:
+        bad = ~torch.isfinite(next_state).all(-1)
+        idx = [tuple(int(i) for i in row) for row in torch.nonzero(bad)]
+        first = idx[0]
+        raise NonFiniteStateError(
+            f"non-finite state after a step at batch indices {idx[:10]}{' ...' if len(idx) > 10 else ''} "
+            f"({len(idx)} of {bad.numel()}); e.g. at {first}: state {state[first].tolist()} with torque "
+            f"{torque[first].tolist()} -> {next_state[first].tolist()}. Check the input state and dt",
+            idx,
+        )
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        state = tensordict.get("state")
+        action = tensordict.get("action")
+        self._check_input("state", state, 4)
+        self._check_input("action", action, self.action_dim)
+        run = compiled_advance() if self.compile_dynamics else advance
+        torque, next_state, finite = run(state, action, self.action_to_torque, self.plant, self.dt, self.integrator)
+        if self.check_finite and not bool(finite):
+            self._raise_non_finite(next_state, state, torque)
+        flag = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
+        return TensorDict(
+            {
+                "state": next_state,
+                "applied_torque": torque,
+                "reward": torch.zeros((*self.batch_size, 1), dtype=self.dtype, device=self.device),
+                "done": flag,
+                "terminated": flag.clone(),
+                "truncated": flag.clone(),
+            },
+            batch_size=self.batch_size,
+            device=self.device,
+        )
+
+    def _reset(self, tensordict: TensorDictBase | None, set_state: bool = False, **kwargs) -> TensorDictBase:
+        if kwargs:
+            raise TypeError(f"unexpected reset arguments {sorted(kwargs)}")
+        shape = (*self.batch_size, 4)
+        if set_state:
+            if tensordict is None or "state" not in tensordict.keys():
+                raise ValueError('reset(set_state=True) needs a tensordict with a "state" entry')
+            state = tensordict.get("state").to(self.dtype)
+            self._check_input("state", state, 4)
+            if not torch.isfinite(state).all():
+                raise ValueError("reset(set_state=True) got a non-finite state")
+            state = state.clone()
+        else:
+            state = self.initial_state.expand(shape).clone()
+        flag = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
+        return TensorDict(
+            {
+                "state": state,
+                "applied_torque": torch.zeros((*self.batch_size, 2), dtype=self.dtype, device=self.device),
+                "done": flag,
+                "terminated": flag.clone(),
+                "truncated": flag.clone(),
+            },
+            batch_size=self.batch_size,
+            device=self.device,
+        )
+
+    def __repr__(self) -> str:
+        return (
+            f"{type(self).__name__}(robot={self.robot!r}, dt={self.dt}, integrator={self.integrator!r}, "
+            f"batch_size={tuple(self.batch_size)}, device={self.device}, dtype={self.dtype}, "
+            f"action_mode={self.action_mode!r}, compile_dynamics={self.compile_dynamics})"
+        )

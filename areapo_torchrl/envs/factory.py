@@ -1,0 +1,135 @@
+"""The AR-EAPO training environment: the batched plant and its transforms, composed in the one right order."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+from torchrl.envs import Compose, EnvBase, InitTracker, StepCounter, Transform, TransformedEnv
+
+from areapo_torchrl.envs.double_pendulum import DoublePendulumEnv
+from areapo_torchrl.envs.dynamics import PlantParams
+from areapo_torchrl.transforms import (
+    RESET_PRESETS,
+    AngleEncoding,
+    BernoulliTruncation,
+    GaussianReset,
+    QuadraticCostReward,
+    RunningObservationNorm,
+    VelocityNormalization,
+)
+from areapo_torchrl.transforms.functional import observation_dim
+
+__all__ = ["make_training_env", "observation_normalizer"]
+
+
+def make_training_env(
+    robot: str,
+    num_envs: int | Sequence[int],
+    *,
+    plant: str | PlantParams = "design_C.1/model_1.1",
+    dt: float = 0.01,
+    integrator: str = "rk4",
+    reset_mean: float | Sequence[float] = (0.0, 0.0, 0.0, 0.0),
+    reset_std: float | Sequence[float] | str = 6.0,
+    p_trunc: float = 0.005,
+    max_episode_steps: int | None = None,
+    reward_alpha: float = 0.001,
+    reward_q: float | Sequence[float] = (100.0, 100.0, 4.0, 2.0),
+    reward_r: float = 0.0,
+    goal: Sequence[float] = (math.pi, 0.0, 0.0, 0.0),
+    encoding: str = "realaigym",
+    max_velocity: float = 30.0,
+    normalize_observations: bool = True,
+    obs_norm_eps: float = 1e-8,
+    obs_norm_clip: float = 10.0,
+    device: torch.device | str = "cpu",
+    dtype: torch.dtype = torch.float32,
+    seed: int | None = 0,
+    compile_dynamics: bool = False,
+) -> TransformedEnv:
+    """A batched training env (``batch_size = [num_envs]``, or the given shape) for ``robot``.
+
+    The composition (in this order): :class:`GaussianReset` (x0 ~ N(reset_mean, reset_std²)),
+    :class:`AngleEncoding` + :class:`VelocityNormalization` (``"observation"`` =
+    ``encode_observation(state, encoding, max_velocity)``), :class:`QuadraticCostReward`
+    (r = −α[eᵀQe + R τ²] on the next state), ``StepCounter(max_episode_steps)`` (only if given),
+    :class:`BernoulliTruncation` (p_trunc per step; omitted when 0), :class:`RunningObservationNorm` (if
+    ``normalize_observations``; SB3 statistics), ``InitTracker``. ``terminated`` is always False.
+
+    ``reset_std`` is σ (one number or 4) or a name of :data:`~areapo_torchrl.transforms.RESET_PRESETS`
+    (``"icra2025_text"`` σ = 6, ``"icra2025_table"`` σ = 2, ``"iros2024"`` σ = 0.01). ``seed`` seeds the base
+    env's generator, from which the reset and the truncation draw (``env.set_seed`` reseeds both).
+    ``compile_dynamics=True`` runs the plant step as one compiled kernel (see :class:`DoublePendulumEnv`).
+    Keys: ``"observation"`` (policy input), ``"state"`` (raw), ``"action"`` ∈ [−1, 1], ``"reward"``,
+    ``"done"``, ``"terminated"``, ``"truncated"``, ``"is_init"`` (+ ``"step_count"`` with a step limit).
+    """
+    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, Sequence, torch.Size)):
+        raise TypeError(f"num_envs must be an int or a batch shape, got {num_envs!r}")
+    batch_size = (num_envs,) if isinstance(num_envs, int) else tuple(num_envs)
+    if not batch_size or any(isinstance(n, bool) or not isinstance(n, int) or n <= 0 for n in batch_size):
+        raise ValueError(f"num_envs must be a positive int (or a shape of positive ints), got {num_envs!r}")
+    if max_episode_steps is not None and (
+        isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or max_episode_steps <= 0
+    ):
+        raise ValueError(f"max_episode_steps must be None or a positive int, got {max_episode_steps!r}")
+    if isinstance(reset_std, str):
+        if reset_std not in RESET_PRESETS:
+            raise ValueError(f"unknown reset preset {reset_std!r}; allowed: {sorted(RESET_PRESETS)} or a number")
+        reset_std = RESET_PRESETS[reset_std][1]
+
+    base = DoublePendulumEnv(
+        robot,
+        plant,
+        dt=dt,
+        integrator=integrator,
+        batch_size=batch_size,
+        device=device,
+        dtype=dtype,
+        compile_dynamics=compile_dynamics,
+        seed=seed,
+    )
+    transforms: list[Transform] = [
+        GaussianReset(reset_mean, reset_std),
+        AngleEncoding(encoding),
+        VelocityNormalization(max_velocity),
+        QuadraticCostReward(goal, reward_q, reward_r, reward_alpha),
+    ]
+    if max_episode_steps is not None:
+        transforms.append(StepCounter(max_steps=max_episode_steps))
+    truncation = BernoulliTruncation(p_trunc)  # validates p_trunc even when it is 0
+    if truncation.p > 0:
+        transforms.append(truncation)
+    if normalize_observations:
+        transforms.append(RunningObservationNorm(observation_dim(encoding), eps=obs_norm_eps, clip=obs_norm_clip))
+    transforms.append(InitTracker())
+    return TransformedEnv(base, Compose(*transforms))
+
+
+def _transforms_of(env: EnvBase) -> list[Transform]:
+    found: list[Transform] = []
+    while isinstance(env, TransformedEnv):
+        stack = [env.transform]
+        while stack:
+            t = stack.pop()
+            if isinstance(t, Compose):
+                stack.extend(t.transforms)
+            else:
+                found.append(t)
+        env = env.base_env
+    return found
+
+
+def observation_normalizer(env: EnvBase) -> RunningObservationNorm | None:
+    """The :class:`RunningObservationNorm` of ``env`` (e.g. of :func:`make_training_env`), or None.
+
+    Its buffers ``mean``, ``var``, ``count``, ``eps``, ``clip`` are the statistics to save with a policy;
+    ``freeze()`` / ``unfreeze()`` stop / resume their updates.
+    """
+    if not isinstance(env, EnvBase):
+        raise TypeError(f"env must be a torchrl EnvBase, got {type(env).__name__}")
+    norms = [t for t in _transforms_of(env) if isinstance(t, RunningObservationNorm)]
+    if len(norms) > 1:
+        raise ValueError(f"env has {len(norms)} RunningObservationNorm transforms; expected at most one")
+    return norms[0] if norms else None

@@ -1,0 +1,82 @@
+"""Reset distribution: ``x0 ~ N(μ, diag(σ²))`` per state dimension."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.utils import NestedKey
+from torchrl.envs import Transform
+
+from areapo_torchrl.transforms._common import RandomTransformMixin, as_float_vector
+
+__all__ = ["RESET_PRESETS", "GaussianReset"]
+
+#: Named reset distributions (mean, std) around the hanging position x = 0:
+#: ``icra2025_text`` — the ICRA 2025 report's text, σ = 6.0; ``icra2025_table`` — its Table I, "reset noise
+#: variance 4.0", i.e. σ = 2.0; ``iros2024`` — the released IROS 2024 ``environment.py``, x0 = 0.01·N(0, I).
+RESET_PRESETS: dict[str, tuple[tuple[float, ...], float]] = {
+    "icra2025_text": ((0.0, 0.0, 0.0, 0.0), 6.0),
+    "icra2025_table": ((0.0, 0.0, 0.0, 0.0), math.sqrt(4.0)),
+    "iros2024": ((0.0, 0.0, 0.0, 0.0), 0.01),
+}
+
+
+class GaussianReset(RandomTransformMixin, Transform):
+    """At every reset, overwrite ``"state"`` with ``x0 = μ + σ ⊙ ε``, ε ~ N(0, I₄) (angles are not wrapped).
+
+    Args:
+        mean: μ, 4 numbers (or one, broadcast); default hanging at rest.
+        std: σ ≥ 0, 4 numbers or one; default 6.0 (ICRA 2025 text). See :data:`RESET_PRESETS` and
+            :meth:`from_preset` for the published choices.
+        state_key: the env's state entry.
+        seed / generator: the transform's own random stream; without either it draws from its base env's
+            ``generator`` (so ``env.set_seed`` reseeds it), or from torch's global RNG for other envs.
+
+    Must precede the observation transforms in a ``Compose`` so they see the new state. Partial resets
+    draw for the whole batch and keep the rows flagged by ``"_reset"`` (torchrl merges them).
+    Only for the stateless :class:`~areapo_torchrl.envs.DoublePendulumEnv` (whose state is in the tensordict).
+    """
+
+    def __init__(
+        self,
+        mean: float | Sequence[float] = 0.0,
+        std: float | Sequence[float] = 6.0,
+        *,
+        state_key: NestedKey = "state",
+        seed: int | None = None,
+        generator: torch.Generator | None = None,
+    ):
+        super().__init__(in_keys=[], out_keys=[])
+        self.state_key = state_key
+        self.register_buffer("mean", torch.tensor(as_float_vector("reset mean", mean, 4), dtype=torch.float64))
+        self.register_buffer(
+            "std", torch.tensor(as_float_vector("reset std", std, 4, min_value=0.0), dtype=torch.float64)
+        )
+        self.init_random_stream(seed, generator)
+
+    @classmethod
+    def from_preset(cls, name: str, **kwargs) -> GaussianReset:
+        """A reset from :data:`RESET_PRESETS` (``"icra2025_text"``, ``"icra2025_table"``, ``"iros2024"``)."""
+        if name not in RESET_PRESETS:
+            raise ValueError(f"unknown reset preset {name!r}; allowed: {sorted(RESET_PRESETS)}")
+        mean, std = RESET_PRESETS[name]
+        return cls(mean, std, **kwargs)
+
+    def sample(self, shape: Sequence[int], dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+        """Draw states [*shape, 4] from N(μ, diag(σ²))."""
+        noise = torch.randn((*shape, 4), generator=self.random_generator(device), dtype=dtype, device=device)
+        return self.mean.to(device=device, dtype=dtype) + self.std.to(device=device, dtype=dtype) * noise
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        state = tensordict_reset.get(self.state_key)
+        tensordict_reset.set(self.state_key, self.sample(state.shape[:-1], state.dtype, state.device))
+        return tensordict_reset
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        raise RuntimeError(f"{type(self).__name__} acts at env resets only; use it inside a TransformedEnv")
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(mean={self.mean.tolist()}, std={self.std.tolist()})"
