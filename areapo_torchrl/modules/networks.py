@@ -153,7 +153,11 @@ class CriticNetwork(nn.Module):
 
     def config(self) -> dict[str, Any]:
         """The constructor kwargs (json-able)."""
-        return {"obs_dim": self.obs_dim, "hidden_sizes": list(self.hidden_sizes), "activation": self.activation}
+        return {
+            "obs_dim": self.obs_dim,
+            "hidden_sizes": list(self.hidden_sizes),
+            "activation": self.activation,
+        }
 
     def forward(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Returns (V_r(o), V_e(o)), each ``[..., 1]``."""
@@ -179,7 +183,8 @@ def make_actor(
     """A ``ProbabilisticActor`` around a :class:`PolicyNetwork` (built here when ``policy`` is an obs_dim).
 
     Reads ``observation``; writes ``loc``, ``scale``, ``action`` and ``action_log_prob``. The action is
-    tanh-squashed into the bounds of ``action_spec`` (an unbatched ``Bounded`` spec; default [−1, 1]^action_dim).
+    tanh-squashed into the bounds of ``action_spec`` (an unbatched ``Bounded`` spec; default
+    [−1, 1]^action_dim).
     ``log_prob="sb3"`` uses :class:`SquashedNormal` (SB3 numerics, ε = 1e−6 Jacobian term, as the authors);
     ``"torchrl"`` uses torchrl's ``TanhNormal``. Default interaction: RANDOM (sample); evaluate under
     ``set_exploration_type(ExplorationType.DETERMINISTIC)`` to get tanh(μ).

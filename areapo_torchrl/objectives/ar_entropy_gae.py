@@ -1,0 +1,314 @@
+"""``AREntropyGAE``: the AR-EAPO value estimator as a torchrl ``ValueEstimatorBase`` (spec §3, §10)."""
+
+from __future__ import annotations
+
+from contextlib import nullcontext
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from tensordict.utils import NestedKey
+from torchrl.objectives.value import ValueEstimatorBase
+
+from areapo_torchrl.objectives.functional import (
+    ar_entropy_gae,
+    check_gain_step_size,
+    check_temperature,
+    check_unit_interval,
+    entropy_reward,
+    update_gains,
+)
+
+
+def next_key(key: NestedKey) -> tuple[str, ...]:
+    """``("next", *key)`` for a str or tuple key."""
+    return ("next", *key) if isinstance(key, tuple) else ("next", key)
+
+
+def _require(tensordict: TensorDictBase, key: NestedKey, why: str) -> torch.Tensor:
+    value = tensordict.get(key, None)
+    if value is None:
+        raise KeyError(f"AREntropyGAE: the tensordict has no entry {key!r} ({why})")
+    return value
+
+
+class AREntropyGAE(ValueEstimatorBase):
+    """Average-reward GAE of the task reward plus GAE of the entropy reward, with learned gains (spec §3).
+
+    For every collected batch ``[*B, T]`` (done cuts the λ-trace, terminated removes the bootstrap, a
+    truncation bootstraps from the true final observation in ``("next", obs)``)::
+
+        e_t   = −τ·log π_old(a_t|s_t)                        (from the stored ``action_log_prob``)
+        δ^r_t = (r_t − ρ_r) + γ·k_t·V_r(s'_t) − V_r(s_t),    Â_r = GAE_λ(δ^r),     R_r = Â_r + V_r
+        δ^e_t = (e_t − ρ_e) + γ_e·k_t·V_e(s'_t) − V_e(s_t),  Â_e = GAE_λe(δ^e),    R_e = Â_e + V_e
+        advantage = Â_r + Â_e
+
+    and, once per batch, *after* the advantages are formed with the previous gains (``update_gain=True`` or
+    :meth:`update_gain`)::
+
+        o ← o + η(1 − o);  β = η/o;  ρ_r ← ρ_r + β·mean(Â_r);  ρ_e ← ρ_e + β·mean(Â_e)
+
+    Spec symbols: λ = ``lmbda``, λ_e = ``entropy_lmbda``, τ = ``tau``, η = ``gain_step_size``, ρ_r / ρ_e =
+    ``reward_gain`` / ``entropy_gain`` and o = ``gain_trace`` (buffers, saved in the ``state_dict``).
+    The defaults are the ICRA 2025 settings (λ 0.8, λ_e 0.6, τ 1.5, η 0.01, γ = γ_e = 1). The discounted EAPO
+    variant is ``gamma < 1, entropy_gamma < 1, gain_step_size=None`` (gains fixed at zero).
+
+    Args (keyword only):
+        value_network: a module writing ``state_value`` and, for the shared-trunk critic, ``entropy_value``.
+            ``None``: the four values must already be in the tensordict (root and ``"next"``).
+        entropy_value_network: a separate module writing ``entropy_value`` (two-critic layout), or ``None``.
+        lmbda, entropy_lmbda: λ, λ_e ∈ [0, 1] (``entropy_lmbda=None`` → λ).
+        tau: τ ≥ 0 (τ = 0 switches the entropy stream off: e = 0).
+        gain_step_size: η ∈ (0, 1], or ``None`` to keep the gains fixed (no learning).
+        gamma, entropy_gamma: γ, γ_e ∈ [0, 1] (``entropy_gamma=None`` → γ).
+        skip_existing: reuse ``state_value``/``entropy_value`` (root and next) found in the tensordict instead
+            of running the networks. ``False`` (default) recomputes them, as torchrl's ``GAE`` does.
+        time_dim: the tensordict's time dimension; default: the dim named ``"time"``, else the last one.
+        device: device of the gain buffers.
+
+    The estimator never builds a graph: values, targets and advantages carry no gradient.
+    Writes ``advantage``, ``value_target``, ``entropy_value_target``, ``reward_advantage``,
+    ``entropy_advantage``, the four values and ``("next", "entropy_reward")``. Keys are changed with
+    :meth:`set_keys` (names of :class:`AREntropyGAE._AcceptedKeys`).
+    """
+
+    @dataclass
+    class _AcceptedKeys(ValueEstimatorBase._AcceptedKeys):
+        """Tensordict keys (``set_keys(name=key)``).
+
+        Beyond torchrl's ``advantage``, ``value_target``, ``value``, ``reward``, ``done``, ``terminated`` and
+        ``sample_log_prob``: ``entropy_value`` (V_e), ``entropy_value_target`` (R_e), ``reward_advantage``
+        (Â_r), ``entropy_advantage`` (Â_e) and ``entropy_reward`` (e, stored under "next").
+        """
+
+        entropy_value: NestedKey = "entropy_value"
+        entropy_value_target: NestedKey = "entropy_value_target"
+        reward_advantage: NestedKey = "reward_advantage"
+        entropy_advantage: NestedKey = "entropy_advantage"
+        entropy_reward: NestedKey = "entropy_reward"
+
+    default_keys = _AcceptedKeys
+    entropy_value_network: TensorDictModuleBase | None
+
+    def __init__(
+        self,
+        *,
+        value_network: TensorDictModuleBase | None,
+        entropy_value_network: TensorDictModuleBase | None = None,
+        lmbda: float = 0.8,
+        entropy_lmbda: float | None = 0.6,
+        tau: float = 1.5,
+        gain_step_size: float | None = 0.01,
+        gamma: float = 1.0,
+        entropy_gamma: float | None = None,
+        skip_existing: bool = False,
+        time_dim: int | None = None,
+        device: torch.device | None = None,
+    ) -> None:
+        if value_network is None and entropy_value_network is not None:
+            raise ValueError("entropy_value_network needs a value_network for the reward values as well")
+        super().__init__(value_network=value_network, differentiable=False, device=device)
+        # kept out of the module tree, as the base class does with value_network (the loss owns the critics)
+        self.__dict__["entropy_value_network"] = entropy_value_network
+        self.lmbda = check_unit_interval("lmbda", lmbda)
+        self.entropy_lmbda = check_unit_interval("entropy_lmbda", lmbda if entropy_lmbda is None else entropy_lmbda)
+        self.gamma = check_unit_interval("gamma", gamma)
+        self.entropy_gamma = check_unit_interval("entropy_gamma", gamma if entropy_gamma is None else entropy_gamma)
+        self.tau = check_temperature(tau)
+        self.gain_step_size = None if gain_step_size is None else check_gain_step_size(gain_step_size)
+        self.reuse_values = bool(skip_existing)
+        self.time_dim = time_dim
+        for name in ("reward_gain", "entropy_gain", "gain_trace"):
+            self.register_buffer(name, torch.zeros((), device=self._device))
+
+    # ------------------------------------------------------------------ keys
+    def set_keys(self, **kwargs) -> None:
+        super().set_keys(**kwargs)
+        entropy_net = self.entropy_value_network or self.value_network
+        entropy_key = self.tensor_keys.entropy_value
+        if "entropy_value" in kwargs and hasattr(entropy_net, "out_keys") and entropy_key not in entropy_net.out_keys:
+            raise KeyError(
+                f"entropy_value key {entropy_key!r} not found in the network out_keys {entropy_net.out_keys}"
+            )
+
+    @property
+    def in_keys(self) -> list[NestedKey]:
+        keys = self.tensor_keys
+        in_keys: list[NestedKey] = [
+            keys.sample_log_prob,
+            next_key(keys.reward),
+            next_key(keys.done),
+            next_key(keys.terminated),
+        ]
+        for net in (self.value_network, self.entropy_value_network):
+            for key in getattr(net, "in_keys", []):
+                in_keys += [key, next_key(key)]
+        if self.value_network is None:
+            for key in (keys.value, keys.entropy_value):
+                in_keys += [key, next_key(key)]
+        return list(dict.fromkeys(in_keys))
+
+    @property
+    def out_keys(self) -> list[NestedKey]:
+        keys = self.tensor_keys
+        return [
+            keys.advantage,
+            keys.value_target,
+            keys.entropy_value_target,
+            keys.reward_advantage,
+            keys.entropy_advantage,
+        ]
+
+    # ------------------------------------------------------------------ gains
+    @property
+    def learns_gains(self) -> bool:
+        """False for the discounted variant (``gain_step_size=None``): the gains then stay fixed."""
+        return self.gain_step_size is not None
+
+    @torch.no_grad()
+    def update_gain(self, tensordict: TensorDictBase) -> None:
+        """One gain step from the component advantages that :meth:`forward` wrote into ``tensordict``.
+
+        Call it once per collected batch (not per minibatch). No-op when ``gain_step_size`` is None.
+        """
+        keys = self.tensor_keys
+        self._apply_gain_update(
+            _require(tensordict, keys.reward_advantage, "run the estimator on the batch first"),
+            _require(tensordict, keys.entropy_advantage, "run the estimator on the batch first"),
+        )
+
+    def _apply_gain_update(self, reward_advantage: torch.Tensor, entropy_advantage: torch.Tensor) -> None:
+        if not self.learns_gains:
+            return
+        new = update_gains(
+            reward_gain=self.reward_gain,
+            entropy_gain=self.entropy_gain,
+            trace=self.gain_trace,
+            reward_advantage=reward_advantage.to(self.reward_gain.device),
+            entropy_advantage=entropy_advantage.to(self.entropy_gain.device),
+            step_size=self.gain_step_size,
+        )
+        self.reward_gain.copy_(new.reward_gain)
+        self.entropy_gain.copy_(new.entropy_gain)
+        self.gain_trace.copy_(new.trace)
+
+    # ------------------------------------------------------------------ values
+    def _network_values(
+        self,
+        tensordict: TensorDictBase,
+        net: TensorDictModuleBase,
+        out_keys: list[NestedKey],
+        params: TensorDictBase | None,
+        target_params: TensorDictBase | None,
+    ) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """[(V(s_t), V(s'_t)) for each out key]: one forward over root and "next" stacked (two with
+        target_params)."""
+        for key in net.in_keys:
+            _require(tensordict, key, "input of the value network")
+            _require(tensordict, next_key(key), "input of the value network at the next step")
+        root = tensordict.select(*net.in_keys)
+        nxt = tensordict.get("next").select(*net.in_keys)
+
+        def run(data: TensorDictBase, p: TensorDictBase | None) -> TensorDictBase:
+            with p.to_module(net) if p is not None else nullcontext():
+                return net(data)
+
+        if target_params is None:
+            out = run(torch.stack([root, nxt], 0), params)
+            return [(out.get(k)[0], out.get(k)[1]) for k in out_keys]
+        out_root, out_next = run(root, params), run(nxt, target_params)
+        return [(out_root.get(k), out_next.get(k)) for k in out_keys]
+
+    def _values(
+        self, tensordict: TensorDictBase, params: TensorDictBase | None, target_params: TensorDictBase | None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        keys = self.tensor_keys
+        value_keys = (keys.value, next_key(keys.value), keys.entropy_value, next_key(keys.entropy_value))
+        present = all(tensordict.get(k, None) is not None for k in value_keys)
+        if self.value_network is None or (self.reuse_values and present):
+            v, v_next, h, h_next = (_require(tensordict, k, "no value network given") for k in value_keys)
+            return v, v_next, h, h_next
+        if self.entropy_value_network is None:  # shared trunk, both heads in one call
+            (v, v_next), (h, h_next) = self._network_values(
+                tensordict, self.value_network, [keys.value, keys.entropy_value], params, target_params
+            )
+        else:
+            ((v, v_next),) = self._network_values(tensordict, self.value_network, [keys.value], params, target_params)
+            ((h, h_next),) = self._network_values(
+                tensordict, self.entropy_value_network, [keys.entropy_value], None, None
+            )
+        for key, value in zip(value_keys, (v, v_next, h, h_next)):
+            tensordict.set(key, value)
+        return v, v_next, h, h_next
+
+    # ------------------------------------------------------------------ forward
+    @torch.no_grad()
+    def forward(
+        self,
+        tensordict: TensorDictBase,
+        *,
+        params: TensorDictBase | None = None,
+        target_params: TensorDictBase | None = None,
+        time_dim: int | None = None,
+        update_gain: bool = False,
+    ) -> TensorDictBase:
+        """Computes the advantages of a ``[*B, T]`` batch in place (see the class docstring).
+
+        ``update_gain=True`` then moves the gains by one step (once per collected batch). ``params`` /
+        ``target_params`` are functional parameters of ``value_network`` for the root / next values.
+        """
+        if tensordict.batch_dims < 1:
+            raise ValueError(f"AREntropyGAE needs a [*B, T] tensordict, got batch_size {tensordict.batch_size}")
+        keys = self.tensor_keys
+        reward = _require(tensordict, next_key(keys.reward), "the task reward")
+        done = _require(tensordict, next_key(keys.done), "cuts the λ-trace")
+        terminated = _require(tensordict, next_key(keys.terminated), "removes the bootstrap")
+        log_prob = _require(tensordict, keys.sample_log_prob, "log π_old(a|s) of the sampled action")
+        v, v_next, h, h_next = self._values(tensordict, params, target_params)
+        if log_prob.shape == tensordict.batch_size:
+            log_prob = log_prob.unsqueeze(-1)
+        if log_prob.shape != h.shape:
+            raise ValueError(
+                f"AREntropyGAE: {keys.sample_log_prob!r} has shape {tuple(log_prob.shape)}, expected "
+                f"{tuple(tensordict.batch_size)} or the entropy-value shape {tuple(h.shape)}"
+            )
+        ent_reward = entropy_reward(log_prob, self.tau)
+        out = ar_entropy_gae(
+            reward=reward,
+            entropy_reward=ent_reward,
+            state_value=v,
+            next_state_value=v_next,
+            entropy_value=h,
+            next_entropy_value=h_next,
+            done=done,
+            terminated=terminated,
+            reward_gain=self.reward_gain.to(reward.device),
+            entropy_gain=self.entropy_gain.to(reward.device),
+            lmbda=self.lmbda,
+            entropy_lmbda=self.entropy_lmbda,
+            gamma=self.gamma,
+            entropy_gamma=self.entropy_gamma,
+            time_dim=self._get_time_dim(time_dim, tensordict),
+        )
+        tensordict.set(next_key(keys.entropy_reward), ent_reward)
+        tensordict.set(keys.reward_advantage, out.reward_advantage)
+        tensordict.set(keys.entropy_advantage, out.entropy_advantage)
+        tensordict.set(keys.advantage, out.reward_advantage + out.entropy_advantage)
+        tensordict.set(keys.value_target, out.value_target)
+        tensordict.set(keys.entropy_value_target, out.entropy_value_target)
+        if update_gain:
+            self._apply_gain_update(out.reward_advantage, out.entropy_advantage)
+        return tensordict
+
+    def value_estimate(
+        self, tensordict: TensorDictBase, target_params: TensorDictBase | None = None, **kwargs
+    ) -> torch.Tensor:
+        """R_r, the reward value target (no gain update)."""
+        return self.forward(tensordict.copy(), target_params=target_params, **kwargs).get(self.tensor_keys.value_target)
+
+    def extra_repr(self) -> str:
+        return (
+            f"lmbda={self.lmbda}, entropy_lmbda={self.entropy_lmbda}, tau={self.tau}, "
+            f"gain_step_size={self.gain_step_size}, gamma={self.gamma}, entropy_gamma={self.entropy_gamma}"
+        )
