@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields, replace
+from types import ModuleType
 from typing import Literal
 
 import torch
@@ -35,6 +36,7 @@ __all__ = [
     "forward_kinematics",
     "friction_vector",
     "gravity_vector",
+    "joint_accelerations",
     "mass_matrix",
     "step",
 ]
@@ -138,25 +140,25 @@ def _check_last_dim(name: str, x: torch.Tensor, size: int) -> None:
         raise ValueError(f"{name} must have shape [..., {size}], got {tuple(x.shape)}")
 
 
-def _mass_entries(q2: torch.Tensor, p: PlantParams) -> tuple[torch.Tensor, torch.Tensor, float]:
-    """(M11, M12, M22): M is symmetric and depends on q2 only; M22 is a constant."""
+def _mass_entries(q2, p: PlantParams, xp: ModuleType = torch):
+    """(M11, M12, M22): M is symmetric and depends on q2 only; M22 is a constant (constants folded first)."""
     m2, l1, r2, (I1, I2) = p.m[1], p.l[0], p.r[1], p.I
-    cos2 = torch.cos(q2)
-    m11 = I1 + I2 + m2 * l1**2 + 2 * m2 * l1 * r2 * cos2 + p.gr**2 * p.Ir + p.Ir
-    m12 = I2 + m2 * l1 * r2 * cos2 - p.gr * p.Ir
+    cos2 = xp.cos(q2)
+    m11 = (I1 + I2 + m2 * l1**2 + p.gr**2 * p.Ir + p.Ir) + (2 * m2 * l1 * r2) * cos2
+    m12 = (I2 - p.gr * p.Ir) + (m2 * l1 * r2) * cos2
     return m11, m12, I2 + p.gr**2 * p.Ir
 
 
-def _gravity_entries(q1: torch.Tensor, q2: torch.Tensor, p: PlantParams) -> tuple[torch.Tensor, torch.Tensor]:
-    """(G1, G2)."""
+def _gravity_entries(q1, q2, p: PlantParams, xp: ModuleType = torch):
+    """(G1, G2) = (−(m1 r1 + m2 l1) g sin q1 − m2 g r2 sin(q1 + q2), −m2 g r2 sin(q1 + q2))."""
     (m1, m2), (l1, _), (r1, r2) = p.m, p.l, p.r
-    sin1, sin12 = torch.sin(q1), torch.sin(q1 + q2)
-    return -m1 * p.g * r1 * sin1 - m2 * p.g * (l1 * sin1 + r2 * sin12), -m2 * p.g * r2 * sin12
+    link2 = (m2 * p.g * r2) * xp.sin(q1 + q2)
+    return -((m1 * r1 + m2 * l1) * p.g) * xp.sin(q1) - link2, -link2
 
 
-def _coriolis_factor(q2: torch.Tensor, p: PlantParams) -> torch.Tensor:
+def _coriolis_factor(q2, p: PlantParams, xp: ModuleType = torch):
     """h = m2 l1 r2 sin q2, so that C = [[−2h q̇2, −h q̇2], [h q̇1, 0]]."""
-    return p.m[1] * p.l[0] * p.r[1] * torch.sin(q2)
+    return (p.m[1] * p.l[0] * p.r[1]) * xp.sin(q2)
 
 
 def mass_matrix(q: torch.Tensor, p: PlantParams) -> torch.Tensor:
@@ -184,35 +186,39 @@ def gravity_vector(q: torch.Tensor, p: PlantParams) -> torch.Tensor:
     return torch.stack(_gravity_entries(q[..., 0], q[..., 1], p), -1)
 
 
+def _friction_entry(qd_i, joint: int, p: PlantParams, xp: ModuleType = torch):
+    """F_i = b_i q̇_i + cf_i arctan(100 q̇_i), or None where joint i has neither term (skips the work)."""
+    b, cf = p.b[joint], p.cf[joint]
+    if not (b or cf):
+        return None
+    viscous = b * qd_i
+    return viscous + cf * xp.arctan(100 * qd_i) if cf else viscous
+
+
 def friction_vector(qd: torch.Tensor, p: PlantParams) -> torch.Tensor:
     """F(q̇) [..., 2] = b·q̇ + cf·arctan(100 q̇) (viscous plus smooth Coulomb friction)."""
     _check_last_dim("qd", qd, 2)
-    b = qd.new_tensor(p.b)
-    cf = qd.new_tensor(p.cf)
-    return b * qd + cf * torch.atan(100 * qd)
+    entries = [_friction_entry(qd[..., i], i, p) for i in range(2)]
+    return torch.stack([torch.zeros_like(qd[..., i]) if f is None else f for i, f in enumerate(entries)], -1)
 
 
-def _joint_accelerations(
-    q1: torch.Tensor,
-    q2: torch.Tensor,
-    qd1: torch.Tensor,
-    qd2: torch.Tensor,
-    tau1: torch.Tensor,
-    tau2: torch.Tensor,
-    p: PlantParams,
-) -> tuple[torch.Tensor, torch.Tensor]:
+def joint_accelerations(q1, q2, qd1, qd2, tau1, tau2, p: PlantParams, xp: ModuleType = torch):
     """q̈ = M⁻¹ (τ − C q̇ + G − F) per component, with no 2×2 tensors (a short chain of elementwise ops).
 
-    (C q̇)1 = −h q̇2 (2 q̇1 + q̇2), (C q̇)2 = h q̇1²; M⁻¹ by the 2×2 adjugate.
+    ``(C q̇)1 = −h q̇2 (2 q̇1 + q̇2)``, ``(C q̇)2 = h q̇1²``; M⁻¹ by the 2×2 adjugate. The arguments are same-shaped
+    torch tensors (``xp=torch``) or numpy arrays (``xp=numpy``, whose per-operation overhead is lower for tiny
+    batches); friction terms are skipped where the plant has none.
     """
-    m11, m12, m22 = _mass_entries(q2, p)
-    g1, g2 = _gravity_entries(q1, q2, p)
-    h = _coriolis_factor(q2, p)
+    m11, m12, m22 = _mass_entries(q2, p, xp)
+    g1, g2 = _gravity_entries(q1, q2, p, xp)
+    h = _coriolis_factor(q2, p, xp)
     rhs1 = tau1 + h * qd2 * (2 * qd1 + qd2) + g1
     rhs2 = tau2 - h * qd1 * qd1 + g2
-    if p.b != (0.0, 0.0) or p.cf != (0.0, 0.0):
-        rhs1 = rhs1 - (p.b[0] * qd1 + p.cf[0] * torch.atan(100 * qd1))
-        rhs2 = rhs2 - (p.b[1] * qd2 + p.cf[1] * torch.atan(100 * qd2))
+    f1, f2 = _friction_entry(qd1, 0, p, xp), _friction_entry(qd2, 1, p, xp)
+    if f1 is not None:
+        rhs1 = rhs1 - f1
+    if f2 is not None:
+        rhs2 = rhs2 - f2
     det = m11 * m22 - m12 * m12
     return (m22 * rhs1 - m12 * rhs2) / det, (m11 * rhs2 - m12 * rhs1) / det
 
@@ -222,7 +228,7 @@ def forward_dynamics(state: torch.Tensor, torque: torch.Tensor, p: PlantParams) 
     _check_last_dim("state", state, 4)
     _check_last_dim("torque", torque, 2)
     q1, q2, qd1, qd2 = state.unbind(-1)
-    qdd1, qdd2 = _joint_accelerations(q1, q2, qd1, qd2, *torque.unbind(-1), p)
+    qdd1, qdd2 = joint_accelerations(q1, q2, qd1, qd2, *torque.unbind(-1), p)
     return torch.stack((qd1, qd2, qdd1, qdd2), -1)
 
 
@@ -256,9 +262,9 @@ def step(
 
     def f(dq1, dq2, dw1, dw2, scale):  # f at x + scale·(dq1, dq2, dw1, dw2): returns (q̇1, q̇2, q̈1, q̈2)
         v1, v2 = w1 + scale * dw1, w2 + scale * dw2
-        return (v1, v2, *_joint_accelerations(q1 + scale * dq1, q2 + scale * dq2, v1, v2, tau1, tau2, p))
+        return (v1, v2, *joint_accelerations(q1 + scale * dq1, q2 + scale * dq2, v1, v2, tau1, tau2, p))
 
-    k1 = (w1, w2, *_joint_accelerations(q1, q2, w1, w2, tau1, tau2, p))
+    k1 = (w1, w2, *joint_accelerations(q1, q2, w1, w2, tau1, tau2, p))
     if integrator == "euler":
         k = k1
     else:

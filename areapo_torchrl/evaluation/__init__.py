@@ -1,1 +1,62 @@
-"""evaluation."""
+"""The AI Olympics 2025 (ICRA) evaluation protocol, batched: many trials at once, seed-compatible with the official
+evaluator (spec ``realaigym.md`` §3).
+
+>>> from areapo_torchrl.evaluation import evaluate, load_controller
+>>> result = evaluate(load_controller("zero", "acrobot"), "acrobot", seeds=[0, 1])   # doctest: +SKIP
+>>> result.mean_score                                                                 # doctest: +SKIP
+"""
+
+from areapo_torchrl.evaluation.controllers import (
+    ACTUATED_JOINT,
+    ROBOTS,
+    PolicyController,
+    ZeroController,
+    available_pretrained,
+    check_robot,
+    load_controller,
+)
+from areapo_torchrl.evaluation.evaluate import SCHEDULES, EvaluationResult, evaluate, make_schedule
+from areapo_torchrl.evaluation.lqr import LQRController, linearize, solve_care
+from areapo_torchrl.evaluation.pid import PIDGains, PointPID, point_pid_torque
+from areapo_torchrl.evaluation.plant import EvaluationPlant
+from areapo_torchrl.evaluation.protocol import PROTOCOLS, Protocol, get_protocol
+from areapo_torchrl.evaluation.realaigym import RealAIGymController
+from areapo_torchrl.evaluation.reset_controller import ResetController
+from areapo_torchrl.evaluation.rollout import Rollout, Trajectories, simulate, time_grid
+from areapo_torchrl.evaluation.schedule import DisturbanceSchedule
+from areapo_torchrl.evaluation.score import count_swingups, goal_height, is_up, uptime
+
+__all__ = [
+    "ACTUATED_JOINT",
+    "PROTOCOLS",
+    "ROBOTS",
+    "SCHEDULES",
+    "DisturbanceSchedule",
+    "EvaluationPlant",
+    "EvaluationResult",
+    "LQRController",
+    "PIDGains",
+    "PointPID",
+    "PolicyController",
+    "Protocol",
+    "RealAIGymController",
+    "ResetController",
+    "Rollout",
+    "Trajectories",
+    "ZeroController",
+    "available_pretrained",
+    "check_robot",
+    "count_swingups",
+    "evaluate",
+    "get_protocol",
+    "goal_height",
+    "is_up",
+    "linearize",
+    "load_controller",
+    "make_schedule",
+    "point_pid_torque",
+    "simulate",
+    "solve_care",
+    "time_grid",
+    "uptime",
+]

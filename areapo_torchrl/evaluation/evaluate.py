@@ -1,0 +1,211 @@
+"""``evaluate``: the protocol's RealAI score of a controller over a set of seeds, as one batched simulation."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from areapo_torchrl.evaluation.controllers import check_robot, load_controller
+from areapo_torchrl.evaluation.protocol import Protocol, get_protocol
+from areapo_torchrl.evaluation.rollout import Trajectories, simulate
+from areapo_torchrl.evaluation.schedule import DisturbanceSchedule, check_seeds
+from areapo_torchrl.evaluation.score import count_swingups, uptime
+
+__all__ = ["SCHEDULES", "EvaluationResult", "evaluate", "make_schedule"]
+
+SCHEDULES: tuple[str, ...] = ("official", "torch")
+
+
+def make_schedule(
+    schedule: str | DisturbanceSchedule, seeds: Sequence[int] | int | None, protocol: str | Protocol
+) -> DisturbanceSchedule:
+    """``"official"`` (numpy legacy RNG per seed), ``"torch"`` (torch generator per seed) or an explicit schedule."""
+    if isinstance(schedule, DisturbanceSchedule):
+        if seeds is not None and len(check_seeds(seeds)) != len(schedule):
+            raise ValueError(f"got {len(check_seeds(seeds))} seeds for a schedule of {len(schedule)} trials")
+        if seeds is not None and schedule.seeds is None:
+            schedule = DisturbanceSchedule(schedule.times, schedule.targets, check_seeds(seeds))
+        return schedule
+    if schedule not in SCHEDULES:
+        raise ValueError(f"unknown schedule {schedule!r}; allowed: {list(SCHEDULES)} or a DisturbanceSchedule")
+    if seeds is None:
+        raise ValueError(f"schedule={schedule!r} needs seeds")
+    if schedule == "official":
+        return DisturbanceSchedule.official(seeds, protocol)
+    return DisturbanceSchedule.from_torch(seeds, protocol)
+
+
+@dataclass
+class EvaluationResult:
+    """Per-trial figures of one evaluation (arrays of length N = number of trials).
+
+    Attributes:
+        robot, protocol: what was evaluated; ``duration`` the simulated time per trial [s].
+        seeds: per-trial seeds (None where the schedule has none).
+        score: uptime / duration (= the RealAI score for the official 60 s).
+        uptime: time with the end effector above the goal height [s].
+        n_swingups: counted swing-ups (1 s dead time).
+        nonfinite_time: time of the first non-finite state (NaN if none).
+        abort_time: time of the hardware protocol's safety abort (NaN if none).
+        schedule: the disturbance schedule; ``reset_intervals`` the reset windows that actually ran.
+        trajectories: recorded time series (``record=`` of :func:`evaluate`), else None.
+        wall_time: seconds the simulation took.
+    """
+
+    robot: str
+    protocol: str
+    duration: float
+    seeds: tuple[int, ...] | None
+    score: np.ndarray
+    uptime: np.ndarray
+    n_swingups: np.ndarray
+    nonfinite_time: np.ndarray
+    abort_time: np.ndarray
+    schedule: DisturbanceSchedule
+    reset_intervals: list[list[tuple[float, float]]]
+    trajectories: Trajectories | None = None
+    wall_time: float = 0.0
+    controller: str = field(default="")
+
+    @property
+    def mean_score(self) -> float:
+        return float(np.mean(self.score))
+
+    @property
+    def std_score(self) -> float:
+        return float(np.std(self.score))
+
+    @property
+    def n_trials(self) -> int:
+        return len(self.score)
+
+    @property
+    def all_finite(self) -> bool:
+        """No trial ever reached a non-finite state."""
+        return bool(np.all(np.isnan(self.nonfinite_time)))
+
+    @property
+    def best_trial(self) -> int:
+        return int(np.argmax(self.score))
+
+    def trials(self) -> list[dict[str, Any]]:
+        """Per trial ``{seed, score, uptime, n_swingups, reset_times, reset_targets, reset_intervals, ...}``."""
+        rows = []
+        for i in range(self.n_trials):
+            row: dict[str, Any] = {
+                "seed": None if self.seeds is None else self.seeds[i],
+                "score": float(self.score[i]),
+                "uptime": float(self.uptime[i]),
+                "n_swingups": int(self.n_swingups[i]),
+                **self.schedule.trial(i),
+                "reset_intervals": [list(w) for w in self.reset_intervals[i]],
+                "nonfinite_time": _json_float(self.nonfinite_time[i]),
+            }
+            if not math.isnan(self.abort_time[i]):
+                row["abort_time"] = float(self.abort_time[i])
+            rows.append(row)
+        return rows
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-able summary: ``robot``, ``protocol``, ``mean_score``, ``std_score``, ``trials`` and run details
+        (non-finite numbers become None)."""
+        return _json_clean(
+            {
+                "robot": self.robot,
+                "protocol": self.protocol,
+                "controller": self.controller,
+                "duration": self.duration,
+                "n_trials": self.n_trials,
+                "mean_score": self.mean_score,
+                "std_score": self.std_score,
+                "all_finite": self.all_finite,
+                "wall_time": self.wall_time,
+                "trials": self.trials(),
+            }
+        )
+
+    def table(self) -> str:
+        """A plain-text table of the trials and the mean."""
+        lines = [f"{'seed':>6} {'score':>7} {'uptime [s]':>10} {'swing-ups':>9}"]
+        for row in self.trials():
+            seed = "-" if row["seed"] is None else str(row["seed"])
+            flag = "  non-finite state" if row["nonfinite_time"] is not None else ""
+            flag += "  safety abort" if "abort_time" in row else ""
+            lines.append(f"{seed:>6} {row['score']:7.4f} {row['uptime']:10.3f} {row['n_swingups']:9d}{flag}")
+        lines.append(f"{'mean':>6} {self.mean_score:7.4f}  (std {self.std_score:.4f}, {self.n_trials} trials)")
+        return "\n".join(lines)
+
+
+def _json_float(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def _json_clean(value: Any) -> Any:
+    if isinstance(value, float):
+        return _json_float(value)
+    if isinstance(value, dict):
+        return {k: _json_clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_clean(v) for v in value]
+    return value
+
+
+def evaluate(
+    controller: Callable[..., torch.Tensor] | str | Path | Mapping[str, Any],
+    robot: str,
+    seeds: Sequence[int] | int | None = None,
+    *,
+    schedule: str | DisturbanceSchedule = "official",
+    protocol: str | Protocol = "sim_2025",
+    duration: float | None = None,
+    device: torch.device | str | None = None,
+    progress: bool = False,
+    record: bool | Sequence[int] | None = None,
+) -> EvaluationResult:
+    """Score ``controller`` on ``robot`` under ``protocol`` for each seed, all trials in one batch.
+
+    ``controller`` is a batched callable (state [N, 4] → torque [N, 2]) or a spec for :func:`load_controller`.
+    ``schedule``: ``"official"`` (seed s = the official evaluator after ``np.random.seed(s)``), ``"torch"``, or a
+    :class:`DisturbanceSchedule` (then ``seeds`` is optional). ``duration`` (default: the protocol's 60 s) shortens
+    or lengthens the trials; the resets stay where the 60 s protocol puts them, and ``score = uptime / duration``.
+    ``record`` (True or trial indices) keeps their time series in ``result.trajectories``.
+    """
+    check_robot(robot)
+    protocol = get_protocol(protocol)
+    duration = protocol.t_final if duration is None else float(duration)
+    name = ""
+    if isinstance(controller, (str, Path, Mapping)):
+        name = str(controller) if not isinstance(controller, Mapping) else "policy bundle"
+        controller = load_controller(controller, robot, device=device, plant=protocol.plant)
+    elif not callable(controller):
+        raise TypeError(f"controller must be callable or a controller spec, got {type(controller).__name__}")
+    else:
+        name = type(controller).__name__
+    schedule = make_schedule(schedule, seeds, protocol)
+    if device is not None:
+        schedule = schedule.to(device)
+    rollout = simulate(controller, schedule, protocol, duration=duration, record=record, progress=progress)
+    up_time = uptime(rollout.t, rollout.up).cpu().numpy()
+    swingups = count_swingups(rollout.t, rollout.up, protocol.swingup_deadtime).numpy()
+    return EvaluationResult(
+        robot=robot,
+        protocol=protocol.name,
+        duration=float(duration),
+        seeds=schedule.seeds,
+        score=up_time / duration,
+        uptime=up_time,
+        n_swingups=swingups,
+        nonfinite_time=rollout.nonfinite_time,
+        abort_time=rollout.abort_time,
+        schedule=schedule.to("cpu"),
+        reset_intervals=rollout.reset_intervals,
+        trajectories=rollout.trajectories,
+        wall_time=rollout.wall_time,
+        controller=name,
+    )

@@ -1,0 +1,102 @@
+"""recipes/evaluate.py end to end (a subprocess, as users run it) and its exits on bad input (in-process)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from areapo_torchrl.evaluation import PolicyController
+from areapo_torchrl.modules.networks import PolicyNetwork
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+RECIPE = PROJECT_ROOT / "recipes" / "evaluate.py"
+CONFIGS = PROJECT_ROOT / "configs"
+
+
+def _recipe():
+    spec = importlib.util.spec_from_file_location("evaluate_recipe", RECIPE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _run_in_process(overrides):
+    with initialize_config_dir(version_base=None, config_dir=str(CONFIGS)):
+        cfg = compose("evaluate", overrides=overrides)
+    return _recipe().run(cfg)
+
+
+def test_recipe_end_to_end(reference_dir, tmp_path):
+    policy = reference_dir / "policies" / "ar_eapo_v3_pendubot.npz"
+    command = [
+        sys.executable,
+        str(RECIPE),
+        "robot=pendubot",
+        f"policy={policy}",
+        "seeds=[0,1]",
+        "duration=4",
+        "output=out/results.json",
+        "gif.enabled=true",
+        "gif.duration=1",
+        "progress=false",
+    ]
+    done = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert summary["robot"] == "pendubot" and summary["protocol"] == "sim_2025"
+    assert summary["mean_score"] == pytest.approx(sum(t["score"] for t in summary["trials"]) / 2)
+    assert [t["seed"] for t in summary["trials"]] == [0, 1]
+    assert len(summary["trials"][0]["reset_times"]) == 15 and len(summary["trials"][0]["reset_targets"][0]) == 2
+    for name in ("results_timeseries.png", "results_scores.png", "results_best.gif"):
+        assert (tmp_path / "out" / name).stat().st_size > 1000, name
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no outputs/, .hydra/ or log files
+    assert "mean" in done.stdout and "score" in done.stdout
+
+
+def test_unknown_robot_exits_non_zero(tmp_path):
+    done = subprocess.run(
+        [sys.executable, str(RECIPE), "robot=cartpole", "policy=zero"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode != 0 and "cartpole" in done.stderr and "acrobot" in done.stderr
+
+
+def test_bad_policy_spec_exits_with_a_clear_message(tmp_path, capsys):
+    code = _run_in_process([f"output={tmp_path}/r.json", "policy=no/such/policy.pt"])
+    assert code == 2
+    assert "bad policy spec 'no/such/policy.pt'" in capsys.readouterr().err
+    assert _run_in_process([f"output={tmp_path}/r.json", "policy=zero", "seeds=[-3]"]) == 2
+    assert _run_in_process([f"output={tmp_path}/r.json", "policy=zero", "protocol=sim_1999"]) == 2
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_non_finite_result_exits_non_zero_but_writes_the_results(tmp_path, capsys):
+    network = PolicyNetwork(4, 1, (8, 8))
+    with torch.no_grad():
+        network.mean.bias.fill_(math.nan)
+    bundle = PolicyController(network, "acrobot").to_bundle()
+    torch.save({"policy": bundle}, tmp_path / "nan.pt")
+    code = _run_in_process(
+        [
+            f"output={tmp_path}/r.json",
+            f"policy={tmp_path}/nan.pt",
+            "duration=0.5",
+            "plots.enabled=false",
+            "progress=false",
+        ]
+    )
+    assert code == 3
+    assert "non-finite" in capsys.readouterr().err
+    summary = json.loads((tmp_path / "r.json").read_text())
+    assert summary["all_finite"] is False and summary["trials"][0]["nonfinite_time"] is not None
