@@ -1,0 +1,265 @@
+"""Training checkpoints and the deployable policy bundle (contracts §4).
+
+A **policy bundle** is the plain dict a deployed controller needs (format_version 1)::
+
+    {"format_version": 1, "robot": "acrobot" | "pendubot", "encoding": "realaigym" | "trig",
+     "max_velocity": float, "max_torque": float,
+     "network": PolicyNetwork.config(), "state_dict": PolicyNetwork.state_dict(),
+     "obs_norm": None | {"mean": Tensor[D], "var": Tensor[D], "count": float, "eps": float, "clip": float}}
+
+A **training checkpoint** is a dict with everything a run needs to continue bit for bit on CPU: actor,
+critic, optimiser, estimator gains and trace, observation-normalisation statistics, RNG states, the
+collector's carried env state, frame count, the config, and the bundle under ``"policy"`` (so
+``load_controller(path)`` deploys it).
+
+Every value is a tensor or a plain python container of tensors/str/int/float/bool/None, so checkpoints load
+with ``torch.load(..., weights_only=True)``: nothing in a checkpoint can execute code. Writes are atomic
+(temp file in the same directory, fsync, ``os.replace``), so a crash mid-write never leaves a corrupt file.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+CHECKPOINT_FORMAT_VERSION = 1
+POLICY_BUNDLE_FORMAT_VERSION = 1
+CHECKPOINT_KIND = "areapo_torchrl.training_checkpoint"
+
+ROBOTS = ("acrobot", "pendubot")
+POLICY_BUNDLE_KEYS = (
+    "format_version",
+    "robot",
+    "encoding",
+    "max_velocity",
+    "max_torque",
+    "network",
+    "state_dict",
+    "obs_norm",
+)
+OBS_NORM_KEYS = ("mean", "var", "count", "eps", "clip")
+CHECKPOINT_KEYS = (
+    "format_version",
+    "kind",
+    "frames",
+    "iteration",
+    "config",
+    "actor",
+    "critic",
+    "optimizer",
+    "estimator",
+    "obs_norm",
+    "rng",
+    "collector",
+    "best_score",
+    "policy",
+)
+
+__all__ = [
+    "CHECKPOINT_FORMAT_VERSION",
+    "CHECKPOINT_KEYS",
+    "POLICY_BUNDLE_FORMAT_VERSION",
+    "CheckpointError",
+    "atomic_torch_save",
+    "capture_global_rng_state",
+    "load_checkpoint",
+    "make_policy_bundle",
+    "restore_global_rng_state",
+    "save_checkpoint",
+    "validate_policy_bundle",
+]
+
+
+class CheckpointError(ValueError):
+    """A checkpoint (or policy bundle) file that is missing keys, corrupt, or of an incompatible format."""
+
+
+# --------------------------------------------------------------------------------------------- policy bundle
+def make_policy_bundle(
+    network: torch.nn.Module,
+    *,
+    robot: str,
+    encoding: str,
+    max_velocity: float,
+    max_torque: float,
+    obs_norm: Mapping[str, Any] | None,
+) -> dict[str, Any]:
+    """The deployable policy bundle (contracts §4) of a ``PolicyNetwork`` and its observation statistics.
+
+    Tensors are detached CPU copies, so the bundle stays valid while training goes on.
+    """
+    if not hasattr(network, "config"):
+        raise TypeError(f"network must be a PolicyNetwork (with .config()), got {type(network).__name__}")
+    bundle = {
+        "format_version": POLICY_BUNDLE_FORMAT_VERSION,
+        "robot": robot,
+        "encoding": encoding,
+        "max_velocity": float(max_velocity),
+        "max_torque": float(max_torque),
+        "network": dict(network.config()),
+        "state_dict": {k: v.detach().cpu().clone() for k, v in network.state_dict().items()},
+        "obs_norm": None if obs_norm is None else _obs_norm_entry(obs_norm),
+    }
+    return validate_policy_bundle(bundle)
+
+
+def _obs_norm_entry(obs_norm: Mapping[str, Any]) -> dict[str, Any]:
+    missing = [k for k in OBS_NORM_KEYS if k not in obs_norm]
+    if missing:
+        raise CheckpointError(f"obs_norm is missing {missing}; it needs {list(OBS_NORM_KEYS)}")
+    return {
+        "mean": torch.as_tensor(obs_norm["mean"]).detach().cpu().clone(),
+        "var": torch.as_tensor(obs_norm["var"]).detach().cpu().clone(),
+        "count": float(obs_norm["count"]),
+        "eps": float(obs_norm["eps"]),
+        "clip": float(obs_norm["clip"]),
+    }
+
+
+def validate_policy_bundle(bundle: Any, source: str = "policy bundle") -> dict[str, Any]:
+    """Checks the keys, version and field types of a policy bundle; returns it (or raises CheckpointError)."""
+    if not isinstance(bundle, Mapping):
+        raise CheckpointError(f"{source}: a policy bundle must be a dict, got {type(bundle).__name__}")
+    missing = [k for k in POLICY_BUNDLE_KEYS if k not in bundle]
+    if missing:
+        raise CheckpointError(f"{source}: policy bundle is missing keys {missing}")
+    if bundle["format_version"] != POLICY_BUNDLE_FORMAT_VERSION:
+        raise CheckpointError(
+            f"{source}: policy bundle format_version {bundle['format_version']!r} is not supported "
+            f"(this version of areapo_torchrl reads format_version {POLICY_BUNDLE_FORMAT_VERSION})"
+        )
+    if bundle["robot"] not in ROBOTS:
+        raise CheckpointError(f"{source}: robot must be one of {ROBOTS}, got {bundle['robot']!r}")
+    if not isinstance(bundle["network"], Mapping) or not isinstance(bundle["state_dict"], Mapping):
+        raise CheckpointError(f"{source}: 'network' and 'state_dict' must be dicts")
+    if bundle["obs_norm"] is not None:
+        if not isinstance(bundle["obs_norm"], Mapping):
+            raise CheckpointError(f"{source}: 'obs_norm' must be None or a dict, got {type(bundle['obs_norm'])}")
+        missing = [k for k in OBS_NORM_KEYS if k not in bundle["obs_norm"]]
+        if missing:
+            raise CheckpointError(f"{source}: policy bundle obs_norm is missing keys {missing}")
+    return dict(bundle)
+
+
+# --------------------------------------------------------------------------------------------- RNG states
+def capture_global_rng_state() -> dict[str, Any]:
+    """The torch (CPU and CUDA), numpy and python global RNG states, as weights-only-loadable values."""
+    np_state = np.random.get_state()  # noqa: NPY002 (the legacy global RNG is what we save)
+    state: dict[str, Any] = {
+        "torch": torch.get_rng_state(),
+        "numpy": {
+            "name": np_state[0],
+            "key": torch.from_numpy(np_state[1].astype(np.int64)),
+            "pos": int(np_state[2]),
+            "has_gauss": int(np_state[3]),
+            "cached_gaussian": float(np_state[4]),
+        },
+        "python": _python_state_to_plain(random.getstate()),
+    }
+    if torch.cuda.is_available() and torch.cuda.is_initialized():
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
+
+
+def restore_global_rng_state(state: Mapping[str, Any]) -> None:
+    """Inverse of :func:`capture_global_rng_state`."""
+    torch.set_rng_state(state["torch"])
+    np_state = state["numpy"]
+    np.random.set_state(  # noqa: NPY002
+        (
+            np_state["name"],
+            np_state["key"].numpy().astype(np.uint32),
+            np_state["pos"],
+            np_state["has_gauss"],
+            np_state["cached_gaussian"],
+        )
+    )
+    version, internal, gauss = state["python"]
+    random.setstate((version, tuple(internal), gauss))
+    if "cuda" in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+
+
+def _python_state_to_plain(state: tuple) -> list:
+    version, internal, gauss = state
+    return [version, list(internal), gauss]
+
+
+# --------------------------------------------------------------------------------------------- save / load
+def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
+    """``torch.save`` to a temp file in the target directory, fsync, then ``os.replace`` onto ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            torch.save(obj, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp_name, path)
+    except BaseException:
+        Path(tmp_name).unlink(missing_ok=True)
+        raise
+    _fsync_directory(path.parent)
+    return path
+
+
+def _fsync_directory(directory: Path) -> None:
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:  # platforms without directory fds
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def save_checkpoint(state: Mapping[str, Any], path: str | os.PathLike) -> Path:
+    """Validates a training-checkpoint dict (keys of :data:`CHECKPOINT_KEYS`) and writes it atomically."""
+    missing = [k for k in CHECKPOINT_KEYS if k not in state]
+    if missing:
+        raise CheckpointError(f"refusing to write {path}: checkpoint state is missing keys {missing}")
+    validate_policy_bundle(state["policy"], source=f"{path}")
+    return atomic_torch_save(dict(state), path)
+
+
+def load_checkpoint(path: str | os.PathLike, *, map_location: str | torch.device = "cpu") -> dict[str, Any]:
+    """Loads and validates a training checkpoint written by :func:`save_checkpoint`.
+
+    Raises ``FileNotFoundError`` for a missing file and :class:`CheckpointError` (a ``ValueError``) naming the
+    path for a file that is not a torch checkpoint or is truncated, lacks keys, or has another format_version.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint not found: {path}")
+    try:
+        state = torch.load(path, map_location=map_location, weights_only=True)
+    except Exception as err:  # torch raises many types here (RuntimeError, UnpicklingError, IndexError, ...)
+        raise CheckpointError(
+            f"{path} is not a readable torch checkpoint (corrupt, truncated or another file type): {err}"
+        ) from err
+    if not isinstance(state, Mapping):
+        raise CheckpointError(f"{path}: expected a checkpoint dict, found {type(state).__name__}")
+    if state.get("kind") != CHECKPOINT_KIND:
+        hint = " (it holds a policy bundle: evaluate it, but it cannot resume training)" if "policy" in state else ""
+        raise CheckpointError(f"{path} is not an areapo_torchrl training checkpoint{hint}")
+    if state.get("format_version") != CHECKPOINT_FORMAT_VERSION:
+        raise CheckpointError(
+            f"{path}: checkpoint format_version {state.get('format_version')!r} is incompatible "
+            f"(this version of areapo_torchrl reads format_version {CHECKPOINT_FORMAT_VERSION})"
+        )
+    missing = [k for k in CHECKPOINT_KEYS if k not in state]
+    if missing:
+        raise CheckpointError(f"{path}: checkpoint is missing keys {missing}")
+    validate_policy_bundle(state["policy"], source=str(path))
+    return dict(state)

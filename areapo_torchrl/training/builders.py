@@ -1,0 +1,233 @@
+"""Builders of the recipe's parts from the composed (validated) training config.
+
+Each function makes one thing: the training env, the actor and critic, the ``AREntropyGAE`` estimator, the
+``AREAPOLoss``, the Adam optimiser, the collector, the minibatch replay buffer and the metrics logger.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tensordict.nn import TensorDictModule
+from torchrl.collectors import Collector, MultiSyncCollector
+from torchrl.data import LazyTensorStorage, SamplerWithoutReplacement, TensorDictReplayBuffer
+from torchrl.envs import EnvBase, TransformedEnv
+from torchrl.modules import ProbabilisticActor
+from torchrl.record.loggers import Logger
+
+from areapo_torchrl.envs.factory import make_training_env
+from areapo_torchrl.modules.networks import CriticNetwork, PolicyNetwork, make_actor, make_critic
+from areapo_torchrl.objectives import AREAPOLoss, AREntropyGAE
+
+__all__ = [
+    "env_constructors",
+    "env_kwargs",
+    "make_actor_critic",
+    "make_collector",
+    "make_env",
+    "make_estimator",
+    "make_logger",
+    "make_loss",
+    "make_optimizer",
+    "make_replay_buffer",
+    "policy_network",
+    "worker_seed",
+]
+
+
+def env_kwargs(cfg: DictConfig) -> dict[str, Any]:
+    """Keyword arguments of ``make_training_env`` from ``cfg.robot``, ``cfg.env`` and ``cfg.device``
+    (plain types, so they pickle into collector worker processes)."""
+    env = cfg.env
+    reset_std = OmegaConf.to_container(env.reset_std) if OmegaConf.is_list(env.reset_std) else float(env.reset_std)
+    return {
+        "robot": cfg.robot.name,
+        "plant": cfg.robot.plant,
+        "dt": float(env.dt),
+        "integrator": env.integrator,
+        "reset_mean": tuple(float(x) for x in env.reset_mean),
+        "reset_std": tuple(reset_std) if isinstance(reset_std, list) else reset_std,
+        "p_trunc": float(env.p_trunc),
+        "max_episode_steps": env.max_episode_steps,
+        "reward_alpha": float(env.reward.alpha),
+        "reward_q": tuple(float(x) for x in env.reward.q),
+        "reward_r": float(env.reward.r),
+        "goal": tuple(float(x) for x in env.reward.goal),
+        "encoding": env.encoding,
+        "max_velocity": float(env.max_velocity),
+        "normalize_observations": bool(env.normalize_observations),
+        "obs_norm_eps": float(env.obs_norm_eps),
+        "obs_norm_clip": float(env.obs_norm_clip),
+        "device": cfg.device.name,
+    }
+
+
+def worker_seed(seed: int, worker: int) -> int:
+    """Seed of collector worker ``worker``: the run seed for worker 0, decorrelated offsets for the others."""
+    return seed if worker == 0 else (seed + 1_000_003 * worker) % 2**63
+
+
+def make_env(cfg: DictConfig, *, num_envs: int | None = None, seed: int | None = None) -> TransformedEnv:
+    """The batched training env (``cfg.algo.num_envs`` envs unless ``num_envs``), seeded with ``cfg.seed``
+    unless ``seed``: base env + reset, truncation, reward and observation transforms (contracts §5)."""
+    return _make_env_from_kwargs(
+        env_kwargs(cfg),
+        num_envs=int(cfg.algo.num_envs if num_envs is None else num_envs),
+        seed=int(cfg.seed if seed is None else seed),
+    )
+
+
+def _make_env_from_kwargs(kwargs: dict[str, Any], *, num_envs: int, seed: int) -> TransformedEnv:
+    return make_training_env(num_envs=num_envs, seed=seed, **kwargs)
+
+
+def env_constructors(cfg: DictConfig) -> list[Callable[[], EnvBase]]:
+    """One picklable env constructor per collector worker, each with ``num_envs / num_workers`` envs."""
+    workers = int(cfg.collector.num_workers)
+    kwargs = env_kwargs(cfg)
+    per_worker = int(cfg.algo.num_envs) // workers
+    return [
+        functools.partial(_make_env_from_kwargs, kwargs, num_envs=per_worker, seed=worker_seed(int(cfg.seed), w))
+        for w in range(workers)
+    ]
+
+
+def make_actor_critic(cfg: DictConfig, env: EnvBase) -> tuple[ProbabilisticActor, TensorDictModule]:
+    """The squashed-Gaussian actor (``PolicyNetwork``) and two-head critic (``CriticNetwork``), spec §2."""
+    obs_dim = int(env.observation_spec["observation"].shape[-1])
+    action_spec = env.full_action_spec_unbatched["action"]
+    algo = cfg.algo
+    policy = PolicyNetwork(
+        obs_dim,
+        action_dim=int(action_spec.shape[-1]),
+        hidden_sizes=tuple(algo.policy_hidden_sizes),
+        activation=algo.activation,
+        log_std_init=float(algo.log_std_init),
+    )
+    critic = CriticNetwork(obs_dim, hidden_sizes=tuple(algo.critic_hidden_sizes), activation=algo.activation)
+    device = torch.device(cfg.device.name)
+    actor = make_actor(policy.to(device), action_spec.to(device), log_prob=algo.log_prob)
+    return actor, make_critic(critic.to(device))
+
+
+def policy_network(actor: ProbabilisticActor) -> PolicyNetwork:
+    """The ``PolicyNetwork`` inside an actor made by :func:`make_actor_critic`."""
+    for module in actor.modules():
+        if isinstance(module, PolicyNetwork):
+            return module
+    raise TypeError("the actor holds no PolicyNetwork")
+
+
+def make_estimator(cfg: DictConfig, critic: TensorDictModule) -> AREntropyGAE:
+    """``AREntropyGAE`` (γ = 1, λ, λ_e, τ, η) over the shared-trunk two-head critic, spec §3.
+
+    ``skip_existing=True``: it uses the values :func:`~areapo_torchrl.training.values.write_critic_values`
+    put into the batch (and runs ``critic`` itself on a batch without them).
+    """
+    algo = cfg.algo
+    return AREntropyGAE(
+        value_network=critic,
+        skip_existing=True,
+        lmbda=float(algo.lmbda),
+        entropy_lmbda=None if algo.entropy_lmbda is None else float(algo.entropy_lmbda),
+        tau=float(algo.tau),
+        gain_step_size=float(algo.gain_step_size),
+        device=torch.device(cfg.device.name),
+    )
+
+
+def make_loss(
+    cfg: DictConfig, actor: ProbabilisticActor, critic: TensorDictModule, estimator: AREntropyGAE
+) -> AREAPOLoss:
+    """``AREAPOLoss``: clipped surrogate (ε) + vf_coef·[MSE(V_r) + c2·MSE(V_e)] (− ent_coef·entropy), spec §4.
+
+    ``estimator`` is attached as the loss's value estimator (so the loss reports its gains ρ_r, ρ_e); the
+    recipe still runs it itself, once per batch, before the minibatches.
+    """
+    algo = cfg.algo
+    loss = AREAPOLoss(
+        actor,
+        critic,
+        clip_epsilon=float(algo.clip_epsilon),
+        critic_coeff=float(algo.vf_coef),
+        entropy_critic_coeff=float(algo.c2),
+        entropy_coeff=float(algo.ent_coef),
+        normalize_advantage=bool(algo.normalize_advantage),
+    )
+    return loss.make_value_estimator(estimator)
+
+
+def make_optimizer(cfg: DictConfig, loss: AREAPOLoss) -> torch.optim.Adam:
+    """One Adam over actor + critic: constant lr, eps 1e-5, no weight decay (spec §2).
+
+    The fused kernel does the same update as the default per-tensor loop, ~4× faster on CPU for these
+    networks (≈ 10 % of an iteration).
+    """
+    return torch.optim.Adam(loss.parameters(), lr=float(cfg.algo.lr), eps=float(cfg.algo.adam_eps), fused=True)
+
+
+def make_collector(
+    cfg: DictConfig, env: EnvBase, actor: ProbabilisticActor, *, total_frames: int
+) -> Collector | MultiSyncCollector:
+    """The collector: ``collector=single`` → a direct ``Collector`` over ``env``; ``collector=multi_sync`` →
+    a ``MultiSyncCollector`` whose workers each build a batched env of ``num_envs / num_workers`` envs
+    (``env`` then only provides the specs). Policy sampling (exploration RANDOM), ``num_envs × rollout_steps``
+    frames per batch, no trajectory ids (unused)."""
+    frames_per_batch = int(cfg.algo.num_envs) * int(cfg.algo.rollout_steps)
+    common = {"frames_per_batch": frames_per_batch, "total_frames": total_frames}
+    if cfg.collector.name == "single":
+        return Collector(env, actor, track_traj_ids=False, **common)
+    from torchrl.weight_update import SharedMemWeightSyncScheme
+
+    return MultiSyncCollector(
+        env_constructors(cfg),
+        actor,
+        num_threads=1,
+        num_sub_threads=1,
+        weight_sync_schemes={"policy": SharedMemWeightSyncScheme(atomic=True)},
+        **common,
+    )
+
+
+def make_replay_buffer(cfg: DictConfig) -> TensorDictReplayBuffer:
+    """Holds one batch; iterating it yields ``minibatch_size`` samples without replacement (one epoch)."""
+    frames_per_batch = int(cfg.algo.num_envs) * int(cfg.algo.rollout_steps)
+    return TensorDictReplayBuffer(
+        storage=LazyTensorStorage(frames_per_batch, device=torch.device(cfg.device.name)),
+        sampler=SamplerWithoutReplacement(drop_last=False, shuffle=True),
+        batch_size=int(cfg.algo.minibatch_size),
+    )
+
+
+def make_logger(cfg: DictConfig, run_dir: Path) -> Logger | None:
+    """The metrics logger under ``run_dir``: wandb offline (``<run_dir>/wandb``), csv (``<run_dir>/csv``)
+    or none."""
+    backend = cfg.logger.backend
+    if backend == "none":
+        return None
+    if backend == "csv":
+        from torchrl.record.loggers.csv import CSVLogger
+
+        logger = CSVLogger(exp_name="csv", log_dir=str(run_dir))
+        logger.log_hparams(OmegaConf.to_container(cfg, resolve=True))
+        return logger
+    import os
+
+    from torchrl.record.loggers.wandb import WandbLogger
+
+    os.environ["WANDB_MODE"] = "offline"  # nothing ever waits on the network
+    os.environ.setdefault("WANDB_SILENT", "true")
+    return WandbLogger(
+        exp_name=cfg.run_name,
+        offline=True,
+        save_dir=str(run_dir),
+        project=cfg.logger.project,
+        group=cfg.logger.group,
+        config=OmegaConf.to_container(cfg, resolve=True),
+        log_env_packages=False,
+    )

@@ -1,0 +1,241 @@
+"""One place that checks the composed training config before anything is built.
+
+:func:`validate_config` walks every field the recipe reads and raises a single :class:`ConfigError` (a
+``ValueError``) whose message has one line per bad field: ``<dotted name>: <what is allowed>, got <value>``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import torch
+from omegaconf import DictConfig, ListConfig, OmegaConf
+
+from areapo_torchrl.envs.dynamics import INTEGRATORS
+from areapo_torchrl.transforms.functional import ENCODINGS
+
+ROBOTS = ("acrobot", "pendubot")
+ACTIVATIONS = ("relu", "tanh", "elu", "silu", "leaky_relu")
+LOG_PROB_MODES = ("sb3", "torchrl")
+COLLECTORS = ("single", "multi_sync")
+LOGGER_BACKENDS = ("wandb", "csv", "none")
+WANDB_MODES = ("offline",)
+EVAL_KINDS = ("realai", "mean_reward")
+DEVICES = ("cpu", "cuda")
+
+__all__ = ["ConfigError", "validate_config"]
+
+
+class ConfigError(ValueError):
+    """A composed config with bad values; the message names each bad field and what it allows."""
+
+
+_MISSING = object()
+
+
+def _is_number(x: Any) -> bool:
+    return not isinstance(x, bool) and isinstance(x, (int, float)) and math.isfinite(x)
+
+
+def _is_int(x: Any) -> bool:
+    return not isinstance(x, bool) and isinstance(x, int)
+
+
+def _is_sequence(x: Any) -> bool:
+    return isinstance(x, (Sequence, ListConfig)) and not isinstance(x, str)
+
+
+class _Checker:
+    """Collects ``name: problem, got value`` lines for the fields of one config."""
+
+    def __init__(self, cfg: DictConfig) -> None:
+        self.cfg = cfg
+        self.errors: list[str] = []
+
+    def get(self, name: str) -> Any:
+        value = OmegaConf.select(self.cfg, name, default=_MISSING, throw_on_missing=False)
+        return value
+
+    def check(self, name: str, ok: Callable[[Any], bool], allowed: str) -> Any:
+        value = self.get(name)
+        if value is _MISSING:
+            self.errors.append(f"{name}: missing (expected {allowed})")
+            return None
+        try:
+            good = bool(ok(value))
+        except (TypeError, ValueError):
+            good = False
+        if not good:
+            shown = OmegaConf.to_container(value) if isinstance(value, (DictConfig, ListConfig)) else value
+            self.errors.append(f"{name}: must be {allowed}, got {shown!r}")
+            return None
+        return value
+
+    # common shapes of fields
+    def positive_int(self, name: str) -> int | None:
+        return self.check(name, lambda v: _is_int(v) and v >= 1, "a positive integer")
+
+    def non_negative_int(self, name: str) -> int | None:
+        return self.check(name, lambda v: _is_int(v) and v >= 0, "an integer >= 0")
+
+    def positive(self, name: str) -> float | None:
+        return self.check(name, lambda v: _is_number(v) and v > 0, "a finite number > 0")
+
+    def non_negative(self, name: str) -> float | None:
+        return self.check(name, lambda v: _is_number(v) and v >= 0, "a finite number >= 0")
+
+    def unit_interval(self, name: str) -> float | None:
+        return self.check(name, lambda v: _is_number(v) and 0 <= v <= 1, "a number in [0, 1]")
+
+    def one_of(self, name: str, choices: Sequence[Any]) -> Any:
+        return self.check(name, lambda v: v in choices, f"one of {list(choices)}")
+
+    def boolean(self, name: str) -> bool | None:
+        return self.check(name, lambda v: isinstance(v, bool), "true or false")
+
+    def floats(self, name: str, length: int, ok: Callable[[float], bool], allowed: str) -> Any:
+        return self.check(
+            name,
+            lambda v: _is_sequence(v) and len(v) == length and all(_is_number(x) and ok(x) for x in v),
+            f"a list of {length} {allowed}",
+        )
+
+
+def validate_config(cfg: DictConfig) -> DictConfig:
+    """Checks every field of the composed training config; returns ``cfg`` or raises :class:`ConfigError`."""
+    c = _Checker(cfg)
+
+    # --- top level
+    c.check("seed", lambda v: _is_int(v) and 0 <= v < 2**63, "an integer in [0, 2**63)")
+    c.check(
+        "resume",
+        lambda v: v is None or (isinstance(v, str) and Path(v).is_file()),
+        "null or an existing file",
+    )
+    c.check("run_name", lambda v: isinstance(v, str) and v != "" and "/" not in v, "a non-empty name without '/'")
+    c.boolean("progress_bar")
+
+    # --- robot
+    c.one_of("robot.name", ROBOTS)
+    c.check("robot.plant", _is_known_plant, "a PlantParams preset name")
+
+    # --- algo
+    c.non_negative("algo.tau")
+    c.unit_interval("algo.lmbda")
+    c.check(
+        "algo.entropy_lmbda",
+        lambda v: v is None or (_is_number(v) and 0 <= v <= 1),
+        "null or a number in [0, 1]",
+    )
+    c.check("algo.gain_step_size", lambda v: _is_number(v) and 0 < v <= 1, "a number in (0, 1]")
+    c.check("algo.clip_epsilon", lambda v: _is_number(v) and 0 < v < 1, "a number in (0, 1)")
+    c.non_negative("algo.vf_coef")
+    c.non_negative("algo.c2")
+    c.non_negative("algo.ent_coef")
+    c.boolean("algo.normalize_advantage")
+    c.positive("algo.lr")
+    c.positive("algo.adam_eps")
+    c.positive("algo.max_grad_norm")
+    for name in ("algo.policy_hidden_sizes", "algo.critic_hidden_sizes"):
+        c.check(
+            name,
+            lambda v: _is_sequence(v) and len(v) > 0 and all(_is_int(x) and x > 0 for x in v),
+            "a non-empty list of positive integers",
+        )
+    c.one_of("algo.activation", ACTIVATIONS)
+    c.check("algo.log_std_init", lambda v: _is_number(v) and -20 <= v <= 2, "a number in [-20, 2]")
+    c.one_of("algo.log_prob", LOG_PROB_MODES)
+    num_envs = c.positive_int("algo.num_envs")
+    rollout_steps = c.positive_int("algo.rollout_steps")
+    c.positive_int("algo.epochs")
+    minibatch = c.positive_int("algo.minibatch_size")
+    total_frames = c.positive_int("algo.total_frames")
+    if num_envs and rollout_steps:
+        batch = num_envs * rollout_steps
+        if minibatch and minibatch > batch:
+            c.errors.append(
+                f"algo.minibatch_size: must be <= algo.num_envs × algo.rollout_steps = {batch}, got {minibatch}"
+            )
+        if total_frames and total_frames < batch:
+            c.errors.append(
+                f"algo.total_frames: must be >= one batch (algo.num_envs × algo.rollout_steps = {batch}), "
+                f"got {total_frames}"
+            )
+
+    # --- env
+    c.positive("env.dt")
+    c.one_of("env.integrator", INTEGRATORS)
+    c.floats("env.reset_mean", 4, lambda x: True, "finite numbers")
+    c.check(
+        "env.reset_std",
+        lambda v: (
+            (_is_number(v) and v >= 0) or (_is_sequence(v) and len(v) == 4 and all(_is_number(x) and x >= 0 for x in v))
+        ),
+        "a number >= 0 or a list of 4 numbers >= 0",
+    )
+    c.check("env.p_trunc", lambda v: _is_number(v) and 0 <= v < 1, "a probability in [0, 1)")
+    c.check("env.max_episode_steps", lambda v: v is None or (_is_int(v) and v >= 1), "null or a positive integer")
+    c.positive("env.reward.alpha")
+    c.floats("env.reward.q", 4, lambda x: x >= 0, "numbers >= 0 (the diagonal of Q)")
+    c.non_negative("env.reward.r")
+    c.floats("env.reward.goal", 4, lambda x: True, "finite numbers")
+    c.one_of("env.encoding", ENCODINGS)
+    c.positive("env.max_velocity")
+    c.boolean("env.normalize_observations")
+    c.positive("env.obs_norm_eps")
+    c.positive("env.obs_norm_clip")
+
+    # --- collector
+    c.one_of("collector.name", COLLECTORS)
+    workers = c.positive_int("collector.num_workers")
+    if c.get("collector.name") == "single" and workers not in (None, 1):
+        c.errors.append(f"collector.num_workers: must be 1 for collector=single, got {workers}")
+    if c.get("collector.name") == "multi_sync" and workers and num_envs and rollout_steps:
+        if num_envs % workers:
+            c.errors.append(
+                f"collector.num_workers: must divide algo.num_envs = {num_envs} (each worker holds "
+                f"num_envs / num_workers envs), got {workers}"
+            )
+
+    # --- logger
+    backend = c.one_of("logger.backend", LOGGER_BACKENDS)
+    if backend == "wandb":
+        c.one_of("logger.mode", WANDB_MODES)
+        c.check("logger.project", lambda v: isinstance(v, str) and v != "", "a non-empty string")
+
+    # --- device
+    device = c.one_of("device.name", DEVICES)
+    if device == "cuda" and not torch.cuda.is_available():
+        c.errors.append("device.name: 'cuda' was asked for but torch.cuda.is_available() is False")
+    c.check("device.num_threads", lambda v: v is None or (_is_int(v) and v >= 1), "null or a positive integer")
+
+    # --- eval
+    eval_kind = c.one_of("eval.kind", EVAL_KINDS)
+    c.non_negative_int("eval.interval_frames")
+    c.check(
+        "eval.seeds",
+        lambda v: _is_sequence(v) and len(v) > 0 and all(_is_int(x) and x >= 0 for x in v),
+        "a non-empty list of integers >= 0",
+    )
+    c.check("eval.duration", lambda v: v is None or (_is_number(v) and v > 0), "null or a number of seconds > 0")
+    if eval_kind == "realai":
+        c.check("eval.protocol", lambda v: isinstance(v, str) and v != "", "a protocol name")
+    c.positive_int("eval.mean_reward_steps")
+    c.boolean("eval.at_end")
+
+    # --- checkpoint
+    c.check("checkpoint.dir", lambda v: isinstance(v, str) and v != "", "a directory name")
+    c.non_negative_int("checkpoint.interval_frames")
+
+    if c.errors:
+        raise ConfigError("invalid training config:\n  " + "\n  ".join(c.errors))
+    return cfg
+
+
+def _is_known_plant(name: Any) -> bool:
+    from areapo_torchrl.envs.dynamics import PlantParams
+
+    return isinstance(name, str) and name in PlantParams.presets()

@@ -1,0 +1,114 @@
+"""Periodic evaluation of the deterministic policy during training (best-checkpoint selection).
+
+Two evaluators, chosen by ``eval.kind``:
+
+* ``realai``: the ICRA 2025 protocol of :mod:`areapo_torchrl.evaluation` on the policy bundle: one batched
+  trial per seed of ``eval.seeds``; score = mean RealAI score (higher is better), as the report selected
+  checkpoints.
+* ``mean_reward``: a deterministic rollout of ``eval.mean_reward_steps`` steps in a training-like env with
+  ``len(eval.seeds)`` envs and frozen observation statistics; score = mean per-step reward (higher is better).
+
+An evaluation never changes the training run: it uses its own env and generators, and the global RNG states
+are restored afterwards.
+"""
+
+from __future__ import annotations
+
+import inspect
+import logging
+from collections.abc import Callable
+from typing import Any
+
+import torch
+from omegaconf import DictConfig
+from torchrl.envs import ExplorationType, set_exploration_type
+from torchrl.modules import ProbabilisticActor
+
+from areapo_torchrl.checkpoint import capture_global_rng_state, restore_global_rng_state
+from areapo_torchrl.envs.factory import observation_normalizer
+from areapo_torchrl.training.builders import make_env
+
+__all__ = ["Evaluator", "MeanRewardEvaluator", "RealAIEvaluator", "make_evaluator"]
+
+log = logging.getLogger(__name__)
+
+Evaluator = Callable[[dict[str, Any], ProbabilisticActor], dict[str, float]]
+
+
+class _PreservesRNG:
+    """Restores the global torch / numpy / python RNG states after :meth:`run`."""
+
+    def run(self, bundle: dict[str, Any], actor: ProbabilisticActor) -> dict[str, float]:
+        raise NotImplementedError
+
+    def __call__(self, bundle: dict[str, Any], actor: ProbabilisticActor) -> dict[str, float]:
+        rng = capture_global_rng_state()
+        try:
+            return self.run(bundle, actor)
+        finally:
+            restore_global_rng_state(rng)
+
+
+class MeanRewardEvaluator(_PreservesRNG):
+    """Mean per-step reward of the deterministic policy tanh(μ): ``steps`` steps of ``len(seeds)`` envs."""
+
+    name = "mean_reward"
+
+    def __init__(self, cfg: DictConfig) -> None:
+        self.seed = int(cfg.eval.seeds[0])
+        self.steps = int(cfg.eval.mean_reward_steps)
+        self.env = make_env(cfg, num_envs=len(cfg.eval.seeds), seed=self.seed)
+        self.normalizer = observation_normalizer(self.env)
+        if self.normalizer is not None:
+            self.normalizer.freeze()
+
+    def run(self, bundle: dict[str, Any], actor: ProbabilisticActor) -> dict[str, float]:
+        if self.normalizer is not None:
+            self.normalizer.load_statistics(bundle["obs_norm"])
+        self.env.set_seed(self.seed)  # the same initial states at every evaluation
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            rollout = self.env.rollout(self.steps, actor, break_when_any_done=False)
+        reward = rollout.get(("next", "reward"))
+        return {"score": float(reward.mean()), "mean_reward": float(reward.mean())}
+
+
+class RealAIEvaluator(_PreservesRNG):
+    """Mean RealAI score of the ICRA 2025 protocol (``areapo_torchrl.evaluation.evaluate``) over ``seeds``."""
+
+    name = "realai"
+
+    def __init__(self, cfg: DictConfig, evaluate: Callable[..., Any], load_controller: Callable[..., Any]) -> None:
+        self.evaluate, self.load_controller = evaluate, load_controller
+        self.robot = cfg.robot.name
+        self.seeds = [int(s) for s in cfg.eval.seeds]
+        self.kwargs: dict[str, Any] = {"protocol": cfg.eval.protocol, "device": cfg.device.name}
+        if cfg.eval.duration is not None:
+            if "duration" not in inspect.signature(evaluate).parameters:
+                raise ValueError(
+                    f"eval.duration={cfg.eval.duration} is set but areapo_torchrl.evaluation.evaluate "
+                    "takes no duration; use eval.duration=null"
+                )
+            self.kwargs["duration"] = float(cfg.eval.duration)
+
+    def run(self, bundle: dict[str, Any], actor: ProbabilisticActor) -> dict[str, float]:
+        controller = self.load_controller(bundle, self.robot)
+        result = self.evaluate(controller, self.robot, self.seeds, **self.kwargs)
+        metrics = {"score": float(result.mean_score)}
+        for name in ("uptime", "n_swingups"):
+            value = getattr(result, name, None)
+            if value is not None:
+                metrics[name] = float(torch.as_tensor(value, dtype=torch.float64).mean())
+        return metrics
+
+
+def make_evaluator(cfg: DictConfig) -> _PreservesRNG:
+    """The evaluator of ``eval.kind``; ``realai`` falls back to ``mean_reward`` (with a warning) while
+    :mod:`areapo_torchrl.evaluation` does not provide ``evaluate`` and ``load_controller``."""
+    if cfg.eval.kind == "realai":
+        try:
+            from areapo_torchrl.evaluation import evaluate, load_controller
+        except ImportError:
+            log.warning("areapo_torchrl.evaluation.evaluate is not available: evaluating by mean reward instead")
+        else:
+            return RealAIEvaluator(cfg, evaluate, load_controller)
+    return MeanRewardEvaluator(cfg)

@@ -1,0 +1,85 @@
+"""Per-iteration training metrics (names as logged: ``train/*``, ``eval/*``)."""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+
+from areapo_torchrl.objectives import AREntropyGAE
+
+__all__ = ["LOSS_METRIC_NAMES", "MinibatchMeans", "iteration_metrics"]
+
+# loss-module output → logged name
+LOSS_METRIC_NAMES = {
+    "loss_objective": "loss_policy",
+    "loss_critic": "loss_value",
+    "loss_entropy_critic": "loss_entropy_value",
+    "loss_entropy": "loss_entropy_bonus",
+    "kl_approx": "approx_kl",
+    "clip_fraction": "clip_fraction",
+    "mean_ratio": "mean_ratio",
+    "entropy": "entropy",
+    "explained_variance": "explained_variance",
+    "entropy_explained_variance": "entropy_explained_variance",
+}
+
+
+class MinibatchMeans:
+    """Means over an iteration's minibatches of the loss outputs in :data:`LOSS_METRIC_NAMES` (one sync)."""
+
+    def __init__(self) -> None:
+        self._sums: dict[str, torch.Tensor] = {}
+        self.count = 0
+
+    def add(self, losses: TensorDictBase) -> None:
+        for key in LOSS_METRIC_NAMES:
+            value = losses.get(key, None)
+            if value is not None:
+                value = value.detach()
+                self._sums[key] = self._sums[key] + value if key in self._sums else value
+        self.count += 1
+
+    def means(self) -> dict[str, float]:
+        if not self._sums:
+            return {}
+        keys = list(self._sums)
+        values = (torch.stack([self._sums[k].float() for k in keys]) / self.count).tolist()
+        return {LOSS_METRIC_NAMES[k]: v for k, v in zip(keys, values)}
+
+
+def iteration_metrics(
+    data: TensorDictBase,
+    losses: MinibatchMeans,
+    estimator: AREntropyGAE,
+    *,
+    frames: int,
+    frames_per_s: float,
+    seconds: dict[str, float],
+) -> dict[str, float]:
+    """``train/*`` metrics of one iteration: frames, throughput, the minibatch means of the losses, approx-KL,
+    clip fraction and explained variances, the gains ρ_r and ρ_e after the update, the batch's mean reward and
+    entropy reward, the mean pre-tanh policy σ, the number of finished episodes, and the wall time of each
+    phase (``seconds``: ``collect`` = the rollout, ``update`` = estimator + SGD) as ``time_<phase>_s``."""
+    keys = estimator.tensor_keys
+    batch = torch.stack(
+        [
+            data.get(("next", keys.reward)).float().mean(),
+            data.get(("next", keys.entropy_reward)).float().mean(),
+            data.get("scale").float().mean(),
+            data.get(("next", keys.done)).float().sum(),
+            estimator.reward_gain.float(),
+            estimator.entropy_gain.float(),
+        ]
+    ).tolist()
+    metrics = {"frames": float(frames), "frames_per_s": frames_per_s}
+    metrics.update({f"time_{phase}_s": value for phase, value in seconds.items()})
+    metrics.update(losses.means())
+    metrics.update(
+        reward=batch[0],
+        entropy_reward=batch[1],
+        policy_std=batch[2],
+        episodes=batch[3],
+        reward_gain=batch[4],
+        entropy_gain=batch[5],
+    )
+    return {f"train/{k}": v for k, v in metrics.items()}

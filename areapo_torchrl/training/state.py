@@ -1,0 +1,273 @@
+"""What a training checkpoint holds and how a run is put back into it (resume).
+
+:func:`training_state` gathers everything that decides the rest of a run: actor, critic, optimiser, estimator
+gains and trace, observation-normalisation statistics, every RNG (global torch / numpy / python, the env's and
+the transforms' generators), the minibatch sampler's pending permutation, the collector's carried env state,
+frame and iteration counters, the config, and the deployable policy bundle. :func:`restore_training_state`
+puts a freshly built run back into that state, so that on CPU a resumed run continues exactly like an
+uninterrupted one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule
+from torchrl.collectors import BaseCollector, Collector
+from torchrl.data import TensorDictReplayBuffer
+from torchrl.envs import EnvBase, TransformedEnv
+from torchrl.modules import ProbabilisticActor
+
+from areapo_torchrl.checkpoint import (
+    CHECKPOINT_FORMAT_VERSION,
+    CHECKPOINT_KIND,
+    CheckpointError,
+    capture_global_rng_state,
+    make_policy_bundle,
+    restore_global_rng_state,
+)
+from areapo_torchrl.envs.factory import observation_normalizer
+from areapo_torchrl.objectives import AREntropyGAE
+from areapo_torchrl.training.builders import policy_network
+
+__all__ = [
+    "RESUME_MAY_DIFFER",
+    "RunCounters",
+    "TrainingParts",
+    "check_resume_compatible",
+    "env_generators",
+    "policy_bundle",
+    "pull_worker_statistics",
+    "push_worker_statistics",
+    "restore_training_state",
+    "training_state",
+]
+
+# Config fields a resumed run may change; every other field must equal the checkpoint's.
+RESUME_MAY_DIFFER = (
+    "resume",
+    "run_name",
+    "progress_bar",
+    "eval",
+    "checkpoint",
+    "logger",
+    "device.num_threads",
+    "algo.total_frames",
+)
+
+
+@dataclass
+class TrainingParts:
+    """The stateful parts of a run, as the recipe builds them (what a checkpoint saves and restores)."""
+
+    env: EnvBase
+    actor: ProbabilisticActor
+    critic: TensorDictModule
+    estimator: AREntropyGAE
+    optimizer: torch.optim.Optimizer
+    buffer: TensorDictReplayBuffer
+    collector: BaseCollector
+
+
+@dataclass
+class RunCounters:
+    """Progress of a run: frames collected, iterations done, best evaluation score so far (or None)."""
+
+    frames: int = 0
+    iteration: int = 0
+    best_score: float | None = None
+
+
+# --------------------------------------------------------------------------------------------- env parts
+def _env_modules(env: EnvBase) -> Iterator[tuple[str, Any]]:
+    """(path, object) for the base env and every transform of a (nested) TransformedEnv."""
+    path = "env"
+    while isinstance(env, TransformedEnv):
+        for name, module in env.transform.named_modules():
+            yield f"{path}.transform{'.' + name if name else ''}", module
+        env, path = env.base_env, f"{path}.base_env"
+    yield path, env
+
+
+def env_generators(env: EnvBase) -> dict[str, torch.Generator]:
+    """Every ``torch.Generator`` held by the env or its transforms, by attribute path (each one once)."""
+    found: dict[str, torch.Generator] = {}
+    seen: set[int] = set()
+    for path, obj in _env_modules(env):
+        for attr, value in vars(obj).items():
+            if isinstance(value, torch.Generator) and id(value) not in seen:
+                seen.add(id(value))
+                found[f"{path}.{attr}"] = value
+    return found
+
+
+def _max_torque(env: EnvBase) -> float:
+    limits = env.base_env.torque_limit
+    if len(set(limits)) != 1:
+        raise ValueError(f"the policy bundle needs one torque limit, the env has {limits}")
+    return float(limits[0])
+
+
+def policy_bundle(cfg: DictConfig, actor: ProbabilisticActor, env: EnvBase) -> dict[str, Any]:
+    """The deployable policy bundle (contracts §4): network, encoding, v_max, torque limit, and the statistics
+    of ``env``'s normaliser (for ``collector=multi_sync`` the caller first pulls worker 0's into it)."""
+    norm = observation_normalizer(env)
+    return make_policy_bundle(
+        policy_network(actor),
+        robot=cfg.robot.name,
+        encoding=cfg.env.encoding,
+        max_velocity=float(cfg.env.max_velocity),
+        max_torque=_max_torque(env),
+        obs_norm=None if norm is None else norm.export_statistics(),
+    )
+
+
+# --------------------------------------------------------------------------------------------- collector
+def _carrier(collector: BaseCollector) -> TensorDict | None:
+    # The direct Collector carries the env's current tensordict (state, observation, step counts) from one
+    # batch to the next in `_carrier` (torchrl 0.15, pinned <0.16). Saving it lets a resumed run continue the
+    # same episodes; multi-process collectors keep theirs in the workers.
+    return getattr(collector, "_carrier", None) if isinstance(collector, Collector) else None
+
+
+def _normalizer_prefix(env: EnvBase) -> str | None:
+    norm = observation_normalizer(env)
+    if norm is None or not isinstance(env, TransformedEnv):
+        return None
+    for name, module in env.transform.named_modules():
+        if module is norm:
+            return name
+    return None
+
+
+def pull_worker_statistics(collector: BaseCollector, env: EnvBase) -> None:
+    """Multi-process collectors: copy worker 0's observation statistics into ``env``'s normaliser (the one the
+    checkpoint and the policy bundle read). No-op for the direct collector, whose env *is* ``env``."""
+    prefix = _normalizer_prefix(env)
+    if isinstance(collector, Collector) or prefix is None:
+        return
+    worker = collector.state_dict()["worker0"]["env_state_dict"]
+    start = f"{prefix}."
+    observation_normalizer(env).load_state_dict({k[len(start) :]: v for k, v in worker.items() if k.startswith(start)})
+
+
+def push_worker_statistics(collector: BaseCollector, env: EnvBase) -> None:
+    """Multi-process collectors: load ``env``'s observation statistics into every worker (after a resume)."""
+    prefix = _normalizer_prefix(env)
+    if isinstance(collector, Collector) or prefix is None:
+        return
+    stats = observation_normalizer(env).state_dict()
+    state = collector.state_dict()
+    for name, worker in state.items():
+        if name.startswith("worker"):
+            worker["env_state_dict"].update({f"{prefix}.{k}": v.clone() for k, v in stats.items()})
+    collector.load_state_dict(state)
+
+
+# --------------------------------------------------------------------------------------------- save
+def training_state(cfg: DictConfig, counters: RunCounters, parts: TrainingParts) -> dict[str, Any]:
+    """The checkpoint dict (keys ``areapo_torchrl.checkpoint.CHECKPOINT_KEYS``), tensors cloned to CPU.
+
+    With a multi-process collector, call :func:`pull_worker_statistics` first.
+    """
+    env, actor, collector = parts.env, parts.actor, parts.collector
+    norm = observation_normalizer(env)
+    carrier = _carrier(collector)
+    state = {
+        "format_version": CHECKPOINT_FORMAT_VERSION,
+        "kind": CHECKPOINT_KIND,
+        "frames": int(counters.frames),
+        "iteration": int(counters.iteration),
+        "best_score": counters.best_score,
+        "config": OmegaConf.to_container(cfg, resolve=True),
+        "actor": actor.state_dict(),
+        "critic": parts.critic.state_dict(),
+        "optimizer": parts.optimizer.state_dict(),
+        "estimator": parts.estimator.state_dict(),
+        "obs_norm": None if norm is None else norm.state_dict(),
+        "rng": {
+            "global": capture_global_rng_state(),
+            "env": {name: gen.get_state() for name, gen in env_generators(env).items()},
+        },
+        "collector": {
+            "carrier": None if carrier is None else carrier.to_dict(),
+            "sampler": dict(parts.buffer.sampler.state_dict()),
+        },
+        "policy": policy_bundle(cfg, actor, env),
+    }
+    return _to_cpu(state)
+
+
+def _to_cpu(obj: Any) -> Any:
+    if isinstance(obj, torch.Tensor):
+        return obj.detach().cpu().clone()
+    if isinstance(obj, Mapping):
+        return {k: _to_cpu(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return type(obj)(_to_cpu(v) for v in obj)
+    return obj
+
+
+# --------------------------------------------------------------------------------------------- resume
+def _flatten(container: Any, prefix: str = "") -> dict[str, Any]:
+    if isinstance(container, Mapping):
+        out: dict[str, Any] = {}
+        for k, v in container.items():
+            out.update(_flatten(v, f"{prefix}{k}."))
+        return out
+    return {prefix[:-1]: container}
+
+
+def _may_differ(name: str) -> bool:
+    return any(name == field or name.startswith(field + ".") for field in RESUME_MAY_DIFFER)
+
+
+def check_resume_compatible(saved_config: Mapping[str, Any], cfg: DictConfig, path: str) -> None:
+    """Raises :class:`CheckpointError` listing every field (other than :data:`RESUME_MAY_DIFFER`) where the
+    current config differs from the one the checkpoint was trained with."""
+    saved = _flatten(saved_config)
+    now = _flatten(OmegaConf.to_container(cfg, resolve=True))
+    diffs = [
+        f"{name}: {saved.get(name, '<absent>')!r} in the checkpoint, {now.get(name, '<absent>')!r} now"
+        for name in sorted(set(saved) | set(now))
+        if not _may_differ(name) and saved.get(name, "<absent>") != now.get(name, "<absent>")
+    ]
+    if diffs:
+        raise CheckpointError(
+            f"cannot resume from {path}: the config differs from the checkpoint's (re-run with the "
+            "overrides of the checkpoint's run, see its .hydra/overrides.yaml):\n  " + "\n  ".join(diffs)
+        )
+
+
+def restore_training_state(state: Mapping[str, Any], parts: TrainingParts) -> RunCounters:
+    """Loads a checkpoint dict into a freshly built run (collector already made); returns the counters."""
+    parts.actor.load_state_dict(state["actor"])
+    parts.critic.load_state_dict(state["critic"])
+    parts.optimizer.load_state_dict(state["optimizer"])
+    parts.estimator.load_state_dict(state["estimator"])
+    norm = observation_normalizer(parts.env)
+    if (norm is None) != (state["obs_norm"] is None):
+        raise CheckpointError("the checkpoint's observation normalisation does not match env.normalize_observations")
+    if norm is not None:
+        norm.load_state_dict(state["obs_norm"])
+    generators = env_generators(parts.env)
+    saved_generators = state["rng"]["env"]
+    if set(generators) != set(saved_generators):
+        raise CheckpointError(
+            f"the env's random generators {sorted(generators)} differ from the checkpoint's {sorted(saved_generators)}"
+        )
+    for name, gen in generators.items():
+        gen.set_state(saved_generators[name])
+    carrier = _carrier(parts.collector)
+    saved_carrier = state["collector"]["carrier"]
+    if carrier is not None and saved_carrier is not None:
+        carrier.update(TensorDict.from_dict(saved_carrier, batch_size=carrier.batch_size, device=carrier.device))
+    parts.buffer.sampler.load_state_dict(state["collector"]["sampler"])
+    push_worker_statistics(parts.collector, parts.env)
+    restore_global_rng_state(state["rng"]["global"])
+    return RunCounters(frames=int(state["frames"]), iteration=int(state["iteration"]), best_score=state["best_score"])

@@ -1,0 +1,196 @@
+"""Training throughput of the recipe's own loop against a bare-torch bound doing the same SGD work.
+
+    python benchmarks/train_throughput.py [--iterations 3] [--rounds 3] [--warmup 1] [--threads N] [--profile]
+
+1. The recipe: ``recipes/train.py``'s ``train()`` with the report's shapes (64 envs × 128 steps, 6 epochs,
+   minibatch 1024, networks 256/512), no logger, no evaluation, for ``warmup + iterations`` iterations;
+   ``frames_per_s`` = 8192 / (median post-warm-up iteration time: collect + estimate + update; no evaluation
+   or checkpoint in these iterations).
+2. The bound: a bare-torch loop (no torchrl, no env) doing the same SGD work: the same ``PolicyNetwork`` and
+   ``CriticNetwork``, 6 epochs × 8 minibatches of 1024 from a random permutation of 8192 stored samples, the
+   squashed-Gaussian log-prob, clipped surrogate, normalised advantage, both critic MSEs, backward, grad-norm
+   clip, (fused) Adam. ``bound_frames_per_s`` = 8192 / (median time of one such iteration).
+
+Recipe and bound run in alternating rounds (``--rounds``) and report medians, because the 2-core machine is
+shared: a busy neighbour slows single iterations several-fold. ``wall_frames_per_s`` includes the set-up.
+
+Last stdout line: JSON with ``frames_per_s``, ``bound_frames_per_s``, ``ratio``, ``peak_rss_mb`` (+ details).
+``--profile`` prints the top of a cProfile of one recipe iteration instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import math
+import os
+import resource
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+FRAMES_PER_BATCH = 64 * 128
+EPOCHS, MINIBATCH = 6, 1024
+
+
+def load_recipe():
+    """``recipes/train.py`` as a module (it is a script, not part of the package)."""
+    spec = importlib.util.spec_from_file_location("areapo_train_recipe", PROJECT_ROOT / "recipes" / "train.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def recipe_config(iterations: int, device: str):
+    from hydra import compose, initialize_config_dir
+
+    overrides = [
+        f"algo.total_frames={iterations * FRAMES_PER_BATCH}",
+        "logger=none",
+        "progress_bar=false",
+        "eval.interval_frames=0",
+        "eval.at_end=false",
+        "checkpoint.interval_frames=0",
+        f"device.name={device}",
+    ]
+    with initialize_config_dir(config_dir=str(PROJECT_ROOT / "configs"), version_base="1.3"):
+        return compose("train", overrides=overrides)
+
+
+def run_recipe(iterations: int, warmup: int, device: str) -> dict[str, list[float]]:
+    """Per post-warm-up iteration: total, collect and update seconds; plus the wall time of ``train()``."""
+    recipe = load_recipe()
+    cfg = recipe_config(warmup + iterations, device)
+    with tempfile.TemporaryDirectory() as run_dir:
+        start = time.perf_counter()
+        result = recipe.train(cfg, run_dir=run_dir)
+        wall = time.perf_counter() - start
+    timed = result.history[warmup:]
+    return {
+        "iteration": [FRAMES_PER_BATCH / m["train/frames_per_s"] for m in timed],
+        "collect": [m["train/time_collect_s"] for m in timed],
+        "update": [m["train/time_update_s"] for m in timed],
+        "wall": [wall / (warmup + iterations)],
+    }
+
+
+def squashed_log_prob(loc: torch.Tensor, scale: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    """SB3's squashed-Gaussian log-density of the stored action (as ``SquashedNormal``)."""
+    eps = float(torch.finfo(torch.float32).eps)
+    u = torch.atanh(action.clamp(-1 + eps, 1 - eps))
+    log_prob = torch.distributions.Normal(loc, scale).log_prob(u) - torch.log(1 - action**2 + 1e-6)
+    return log_prob.sum(-1)
+
+
+def run_bound(iterations: int, warmup: int, device: str) -> list[float]:
+    """Seconds of each post-warm-up bare-torch iteration (6 epochs × 8 minibatches of 1024)."""
+    from areapo_torchrl.modules.networks import CriticNetwork, PolicyNetwork
+
+    torch.manual_seed(0)
+    dev = torch.device(device)
+    policy, critic = PolicyNetwork(4).to(dev), CriticNetwork(4).to(dev)
+    params = [*policy.parameters(), *critic.parameters()]
+    optimizer = torch.optim.Adam(params, lr=5e-4, eps=1e-5, fused=True)  # as the recipe's make_optimizer
+    n = FRAMES_PER_BATCH
+    obs = torch.randn(n, 4, device=dev)
+    action = torch.rand(n, 1, device=dev) * 1.8 - 0.9
+    with torch.no_grad():
+        loc, scale = policy(obs)
+        old_log_prob = squashed_log_prob(loc, scale, action)
+    advantage, value_target, entropy_target = (torch.randn(n, 1, device=dev) for _ in range(3))
+
+    def sgd_step(idx: torch.Tensor) -> None:
+        loc, scale = policy(obs[idx])
+        ratio = torch.exp(squashed_log_prob(loc, scale, action[idx]) - old_log_prob[idx]).unsqueeze(-1)
+        adv = advantage[idx]
+        adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+        surrogate = -torch.min(ratio * adv, ratio.clamp(0.95, 1.05) * adv).mean()
+        value, entropy_value = critic(obs[idx])
+        value_loss = (value - value_target[idx]).pow(2).mean() + 0.5 * (entropy_value - entropy_target[idx]).pow(
+            2
+        ).mean()
+        loss = surrogate + 0.25 * value_loss
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(params, 10.0)
+        optimizer.step()
+
+    times = []
+    for _ in range(warmup + iterations):
+        start = time.perf_counter()
+        for _ in range(EPOCHS):
+            perm = torch.randperm(n, device=dev)
+            for k in range(math.ceil(n / MINIBATCH)):
+                sgd_step(perm[k * MINIBATCH : (k + 1) * MINIBATCH])
+        if dev.type == "cuda":
+            torch.cuda.synchronize()
+        times.append(time.perf_counter() - start)
+    return times[warmup:]
+
+
+def profile_recipe(device: str, top: int) -> None:
+    import cProfile
+    import pstats
+
+    recipe = load_recipe()
+    cfg = recipe_config(3, device)
+    with tempfile.TemporaryDirectory() as run_dir:
+        profiler = cProfile.Profile()
+        profiler.enable()
+        recipe.train(cfg, run_dir=run_dir)
+        profiler.disable()
+    pstats.Stats(profiler).sort_stats("tottime").print_stats(top)
+    pstats.Stats(profiler).sort_stats("cumulative").print_stats(top)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--iterations", type=int, default=3, help="timed iterations per round (8192 frames)")
+    parser.add_argument("--rounds", type=int, default=3, help="alternating recipe / bound rounds")
+    parser.add_argument("--warmup", type=int, default=1, help="untimed iterations first")
+    parser.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--profile", action="store_true", help="print a cProfile of 3 recipe iterations")
+    parser.add_argument("--top", type=int, default=25)
+    args = parser.parse_args()
+    os.environ.setdefault("WANDB_MODE", "offline")
+    if args.threads is not None:
+        torch.set_num_threads(args.threads)
+    if args.profile:
+        profile_recipe(args.device, args.top)
+        return
+    # alternate recipe and bound rounds so that both see the same (shared, noisy) machine
+    recipe: dict[str, list[float]] = {"iteration": [], "collect": [], "update": [], "wall": []}
+    bound: list[float] = []
+    for _ in range(args.rounds):
+        for key, values in run_recipe(args.iterations, args.warmup, args.device).items():
+            recipe[key] += values
+        bound += run_bound(args.iterations, args.warmup, args.device)
+    median = statistics.median
+    frames_per_s = FRAMES_PER_BATCH / median(recipe["iteration"])
+    bound_frames_per_s = FRAMES_PER_BATCH / median(bound)
+    report = {
+        "frames_per_s": frames_per_s,
+        "bound_frames_per_s": bound_frames_per_s,
+        "ratio": frames_per_s / bound_frames_per_s,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "collect_s_per_iter": median(recipe["collect"]),
+        "update_s_per_iter": median(recipe["update"]),
+        "bound_s_per_iter": median(bound),
+        "wall_frames_per_s": FRAMES_PER_BATCH / median(recipe["wall"]),
+        "threads": torch.get_num_threads(),
+        "iterations": args.iterations * args.rounds,
+        "device": args.device,
+    }
+    print(json.dumps({k: round(v, 4) if isinstance(v, float) else v for k, v in report.items()}))
+
+
+if __name__ == "__main__":
+    main()

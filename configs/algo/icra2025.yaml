@@ -1,0 +1,35 @@
+# AR-EAPO hyperparameters of the ICRA 2025 report: Table I of shared/spec/paper_icra2025_report.tex
+# (= the first table of shared/spec/areapo.md). "Table I" below means that table; §n are sections of areapo.md.
+name: icra2025
+
+# --- average-reward entropy GAE (AREntropyGAE, §3)
+tau: 1.5                  # temperature τ of the entropy reward e = −τ log π (Table I; the checkpoints record 1.0)
+lmbda: 0.8                # reward GAE λ (Table I)
+entropy_lmbda: 0.6        # entropy GAE λ_e (Table I); null = same as lmbda
+gain_step_size: 0.01      # gain step size η of the bias-corrected ρ update, once per batch (Table I, §3 step 5)
+
+# --- loss (AREAPOLoss, §4)
+clip_epsilon: 0.05        # PPO clip range ε (Table I)
+vf_coef: 0.25             # value-loss coefficient: weight of MSE(V_r) (Table I)
+c2: 0.5                   # EAPO c2: weight of MSE(V_e) inside the value loss, so V_e gets vf_coef·c2 (Table I)
+normalize_advantage: true # per-minibatch normalisation of Â = Â_r + Â_e (Table I "adv. minibatch norm.")
+ent_coef: 0.0             # entropy-bonus weight: 0, entropy enters only through Â_e (§4, every source)
+
+# --- optimiser (§2, §4)
+lr: 5.0e-4                # Adam learning rate, constant (Table I)
+adam_eps: 1.0e-5          # SB3's PPO default (§2; the released optimiser states)
+max_grad_norm: 10.0       # global grad-norm clip over actor + critic (Table I)
+
+# --- networks (§2; report text "policy [256, 256], value [512, 512], ReLU")
+policy_hidden_sizes: [256, 256]
+critic_hidden_sizes: [512, 512]
+activation: relu
+log_std_init: 0.5         # initial pre-tanh log σ of the state-dependent std head (Table I "log std. init.")
+log_prob: sb3             # squashed-Gaussian log-prob numerics: sb3 (as the authors) | torchrl (TanhNormal)
+
+# --- data
+num_envs: 64              # parallel envs in the one batched training env (Table I "num. envs.")
+rollout_steps: 128        # steps per env per batch: 64 × 128 = 8192 frames per iteration (Table I)
+epochs: 6                 # passes over each batch (Table I "num. epochs")
+minibatch_size: 1024      # minibatch size, sampled without replacement: 8 per epoch (Table I "batch size")
+total_frames: 30_000_000  # report text: "30M frames per run; first convergence near 20M"

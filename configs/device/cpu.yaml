@@ -1,0 +1,3 @@
+# Where the env, networks and update run.
+name: cpu
+num_threads: null        # torch intra-op threads; null = torch's default (all cores)

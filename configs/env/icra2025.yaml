@@ -1,0 +1,19 @@
+# ICRA 2025 training MDP (Table I and the text of shared/spec/paper_icra2025_report.tex; §7.2 of areapo.md).
+name: icra2025
+dt: 0.01                  # training step [s]: the report does not give it; the published 2024 code trains at 0.01
+integrator: rk4           # as the 2024 code (§7.1)
+reset_mean: [0.0, 0.0, 0.0, 0.0]   # s0 = hanging down, at rest (§9 item 3)
+reset_std: 6.0            # s0' ~ N(s0, σ²), σ = 6.0 (report text). Table I says "variance 4.0" (σ = 2):
+                          #   env=icra2025_var4 or env.reset_std=2.0. A list of 4 floats gives a σ per state dim
+p_trunc: 0.005            # per-step random truncation probability (Table I; mean episode 200 steps)
+max_episode_steps: null   # no step limit (null); the IROS 2024 env truncates at 1000
+reward:                   # r = −α [(s−g)ᵀ Q (s−g) + R·τ²], angle errors wrapped to [−π, π)
+  alpha: 0.001            # report
+  q: [100.0, 100.0, 4.0, 2.0]   # Q = diag(100, 100, 4, 2) (report)
+  r: 0.0                  # no torque penalty (report)
+  goal: [3.141592653589793, 0.0, 0.0, 0.0]   # g = (π, 0, 0, 0): upright
+encoding: realaigym       # wrapped angles (q mod 2π − π)/π and normalised velocities (report "state"); or trig
+max_velocity: 30.0        # velocity normalisation v_max [rad/s]: the v3 (ICRA 2025) controllers use 30
+normalize_observations: true   # running mean/var normalisation of the observation (SB3 VecNormalize, §9 item 10)
+obs_norm_eps: 1.0e-8      # VecNormalize epsilon
+obs_norm_clip: 10.0       # VecNormalize clip

@@ -1,0 +1,5 @@
+# @package _global_
+# The IROS 2024 (AR-EAPO v2) preset: hyperparameters from the released checkpoints, the published MDP.
+defaults:
+  - override /algo: iros2024
+  - override /env: iros2024

@@ -1,0 +1,2 @@
+# torchrl's CSVLogger: one csv per metric under <run dir>/csv/.
+backend: csv

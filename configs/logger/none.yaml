@@ -1,0 +1,2 @@
+# No metrics logger (the progress bar and the hydra log still run).
+backend: none

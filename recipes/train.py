@@ -1,0 +1,205 @@
+"""Train an AR-EAPO policy for the RealAIGym acrobot / pendubot (ICRA 2025 report configuration).
+
+    python recipes/train.py                         # the report's pendubot run (30M frames)
+    python recipes/train.py robot=acrobot           # the acrobot run
+    python recipes/train.py +experiment=smoke       # end-to-end in < 1 min on 2 CPU cores
+    python recipes/train.py --multirun seed=1,2,3   # a seed sweep
+    python recipes/train.py resume=outputs/<run>/checkpoints/last.pt   # continue a run
+
+One iteration (areapo.md §5): collect num_envs × rollout_steps frames with the sampling policy → AREntropyGAE
+advantages with the current gains, then one gain update → `epochs` passes of minibatches drawn without
+replacement → AREAPOLoss → Adam with a global grad-norm clip. Every `eval.interval_frames` the deterministic
+policy is evaluated (RealAI score, ICRA 2025 protocol) and the best one is kept as checkpoints/best.pt.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import hydra
+import torch
+from omegaconf import DictConfig
+from tqdm import tqdm
+
+from areapo_torchrl.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from areapo_torchrl.training.builders import (
+    make_actor_critic,
+    make_collector,
+    make_env,
+    make_estimator,
+    make_logger,
+    make_loss,
+    make_optimizer,
+    make_replay_buffer,
+)
+from areapo_torchrl.training.config_validation import validate_config
+from areapo_torchrl.training.evaluation import make_evaluator
+from areapo_torchrl.training.metrics import MinibatchMeans, iteration_metrics
+from areapo_torchrl.training.runtime import FrameSchedule, configure_torch, resolve_run_dir, seed_everything
+from areapo_torchrl.training.state import (
+    RunCounters,
+    TrainingParts,
+    check_resume_compatible,
+    policy_bundle,
+    pull_worker_statistics,
+    restore_training_state,
+    training_state,
+)
+from areapo_torchrl.training.values import write_critic_values
+
+log = logging.getLogger("areapo_torchrl.train")
+
+
+@dataclass
+class TrainResult:
+    """What a run did: where it wrote, how far it got, its scores and per-iteration metrics."""
+
+    run_dir: Path
+    frames: int
+    iterations: int
+    best_score: float | None
+    last_score: float | None
+    last_checkpoint: Path | None
+    best_checkpoint: Path | None
+    history: list[dict[str, float]] = field(default_factory=list)
+
+
+def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
+    """Runs the recipe for the composed config ``cfg`` (``configs/train.yaml``); returns a TrainResult."""
+    validate_config(cfg)
+    run_dir = resolve_run_dir(run_dir)
+    configure_torch(cfg.device)
+    seed_everything(cfg.seed)
+    checkpoint = load_checkpoint(cfg.resume) if cfg.resume else None
+    if checkpoint is not None:
+        check_resume_compatible(checkpoint["config"], cfg, cfg.resume)
+
+    # ---- the parts: one batched env with the training transforms, actor/critic, estimator, loss, optimiser
+    env = make_env(cfg)
+    actor, critic = make_actor_critic(cfg, env)
+    estimator = make_estimator(cfg, critic)
+    loss_module = make_loss(cfg, actor, critic, estimator)
+    optimizer = make_optimizer(cfg, loss_module)
+    buffer = make_replay_buffer(cfg)
+    parameters = list(loss_module.parameters())
+    frames_per_batch = int(cfg.algo.num_envs * cfg.algo.rollout_steps)
+    total_iterations = math.ceil(cfg.algo.total_frames / frames_per_batch)
+    done_iterations = 0 if checkpoint is None else int(checkpoint["iteration"])
+    if done_iterations >= total_iterations:
+        raise CheckpointError(
+            f"{cfg.resume} already holds {checkpoint['frames']} frames: raise algo.total_frames "
+            f"(now {cfg.algo.total_frames}) to continue it"
+        )
+    collector = make_collector(cfg, env, actor, total_frames=(total_iterations - done_iterations) * frames_per_batch)
+    parts = TrainingParts(env, actor, critic, estimator, optimizer, buffer, collector)
+    counters = RunCounters() if checkpoint is None else restore_training_state(checkpoint, parts)
+    if checkpoint is not None:
+        log.info("resumed %s at %d frames", cfg.resume, counters.frames)
+
+    # ---- around the loop: evaluation, logging, checkpoints, progress bar
+    evaluator = make_evaluator(cfg)
+    logger = make_logger(cfg, run_dir)
+    checkpoint_dir = run_dir / cfg.checkpoint.dir
+    eval_schedule = FrameSchedule(int(cfg.eval.interval_frames))
+    checkpoint_schedule = FrameSchedule(int(cfg.checkpoint.interval_frames))
+    result = TrainResult(run_dir, counters.frames, counters.iteration, counters.best_score, None, None, None)
+    bar = tqdm(
+        total=total_iterations * frames_per_batch,
+        initial=counters.frames,
+        unit="frames",
+        unit_scale=True,
+        disable=not cfg.progress_bar,
+        dynamic_ncols=True,
+    )
+
+    def write_checkpoint(name: str) -> Path:
+        pull_worker_statistics(collector, env)
+        return save_checkpoint(training_state(cfg, counters, parts), checkpoint_dir / name)
+
+    try:
+        iteration_start = time.perf_counter()
+        # ---- 1. collect: num_envs × rollout_steps frames, actions sampled from the policy
+        for data in collector:
+            collected = time.perf_counter()
+            frames_before = counters.frames
+            counters.frames += data.numel()
+            counters.iteration += 1
+
+            # ---- 2. AREntropyGAE: advantages centred by the current gains ρ_r, ρ_e; then one gain update
+            #         (the critic runs once over the batch's distinct observations)
+            data = estimator(write_critic_values(critic, data), update_gain=True)
+
+            # ---- 3. epochs × minibatches without replacement → AREAPOLoss → Adam with grad-norm clip
+            buffer.extend(data.reshape(-1).select(*loss_module.in_keys))
+            minibatch_means = MinibatchMeans()
+            for _ in range(cfg.algo.epochs):
+                for minibatch in buffer:
+                    losses = loss_module(minibatch)
+                    loss = sum(value for key, value in losses.items() if key.startswith("loss_"))
+                    optimizer.zero_grad(set_to_none=True)
+                    loss.backward()
+                    torch.nn.utils.clip_grad_norm_(parameters, cfg.algo.max_grad_norm)
+                    optimizer.step()
+                    minibatch_means.add(losses)
+            collector.update_policy_weights_()
+
+            # ---- 4. log; evaluate and keep the best; checkpoint
+            updated = time.perf_counter()
+            frames_per_s = data.numel() / (updated - iteration_start)
+            metrics = iteration_metrics(
+                data,
+                minibatch_means,
+                estimator,
+                frames=counters.frames,
+                frames_per_s=frames_per_s,
+                seconds={"collect": collected - iteration_start, "update": updated - collected},
+            )
+            is_last = counters.iteration >= total_iterations
+            if eval_schedule.due(frames_before, counters.frames) or (is_last and cfg.eval.at_end):
+                pull_worker_statistics(collector, env)
+                scores = evaluator(policy_bundle(cfg, actor, env), actor)
+                metrics.update({f"eval/{k}": v for k, v in scores.items()})
+                result.last_score = scores["score"]
+                if counters.best_score is None or scores["score"] > counters.best_score:
+                    counters.best_score = scores["score"]
+                    result.best_checkpoint = write_checkpoint("best.pt")
+                log.info(
+                    "frames %d: eval score %.4f (best %.4f)",
+                    counters.frames,
+                    scores["score"],
+                    counters.best_score,
+                )
+            if checkpoint_schedule.due(frames_before, counters.frames) or is_last:
+                result.last_checkpoint = write_checkpoint("last.pt")
+            if logger is not None:
+                logger.log_metrics(metrics, step=counters.frames)
+            result.history.append(metrics)
+            bar.update(data.numel())
+            score = "-" if result.last_score is None else f"{result.last_score:.3f}"
+            bar.set_postfix(fps=f"{frames_per_s:.0f}", score=score, refresh=False)
+            iteration_start = time.perf_counter()
+    finally:
+        bar.close()
+        collector.shutdown()
+        if logger is not None and cfg.logger.backend == "wandb":
+            logger.experiment.finish()
+    result.frames, result.iterations, result.best_score = (
+        counters.frames,
+        counters.iteration,
+        counters.best_score,
+    )
+    return result
+
+
+@hydra.main(config_path="../configs", config_name="train", version_base="1.3")
+def main(cfg: DictConfig) -> float | None:
+    """Hydra entry point; returns the best evaluation score (for sweepers)."""
+    return train(cfg).best_score
+
+
+if __name__ == "__main__":
+    main()

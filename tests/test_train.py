@@ -1,0 +1,420 @@
+"""The training recipe: configs (Table I defaults, presets, validation), an end-to-end smoke run (CLI, offline
+wandb, checkpoints that evaluate), resume equivalence, determinism, multi-process collection, learning."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from areapo_torchrl.checkpoint import CheckpointError, load_checkpoint
+from areapo_torchrl.modules.networks import PolicyNetwork
+from areapo_torchrl.training.config_validation import ConfigError, validate_config
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+CONFIG_DIR = PROJECT_ROOT / "configs"
+REPORT_TEX = PROJECT_ROOT.parent / "shared" / "spec" / "paper_icra2025_report.tex"
+
+# the smoke experiment with even fewer frames: 8 envs × 32 steps, 4 iterations, cheap evaluation
+TINY = [
+    "+experiment=smoke",
+    "logger=none",
+    "progress_bar=false",
+    "eval.kind=mean_reward",
+    "eval.mean_reward_steps=50",
+    "algo.num_envs=8",
+    "algo.rollout_steps=32",
+    "algo.minibatch_size=64",
+    "algo.total_frames=1024",
+    "eval.interval_frames=512",
+    "checkpoint.interval_frames=0",
+]
+
+
+def compose_config(overrides: list[str]):
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        return compose("train", overrides=overrides)
+
+
+@pytest.fixture(scope="module")
+def recipe():
+    """``recipes/train.py`` imported as a module (it is a script, not part of the package)."""
+    spec = importlib.util.spec_from_file_location("areapo_train_recipe", PROJECT_ROOT / "recipes" / "train.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def _state(path: Path) -> dict:
+    return torch.load(path, map_location="cpu", weights_only=True)
+
+
+def _without_timing(history: list[dict]) -> list[dict]:
+    return [
+        {k: v for k, v in h.items() if k != "train/frames_per_s" and not k.startswith("train/time_")} for h in history
+    ]
+
+
+def _assert_same_tensors(a: dict, b: dict) -> None:
+    assert a.keys() == b.keys()
+    for key in a:
+        assert torch.equal(a[key], b[key]), key
+
+
+# ----------------------------------------------------------------------------------------------- configs
+def _table_one() -> dict[str, str]:
+    """Table I of the ICRA 2025 report: {hyperparameter name: value as written}."""
+    if not REPORT_TEX.is_file():
+        pytest.skip(f"{REPORT_TEX} not found (the ../shared folder is absent)")
+    tex = REPORT_TEX.read_text()
+    body = tex.split("Hyperparmeters used for training")[1].split(r"\midrule")[1].split(r"\bottomrule")[0]
+    cells = [c.strip() for row in body.split(r"\\") for c in row.split("&")]
+    pairs = {cells[i]: cells[i + 1] for i in range(0, len(cells) - 1, 2) if cells[i]}
+    assert len(pairs) == 17, pairs
+    return pairs
+
+
+def _tex_value(text: str):
+    if text in ("True", "False"):
+        return text == "True"
+    match = re.fullmatch(r"\$(\d+)\\mathrm\{e\}\{(-?\d+)\}\$", text)
+    return float(f"{match[1]}e{match[2]}") if match else float(text)
+
+
+TABLE_ONE_FIELDS = {
+    r"temperature $\tau$": "algo.tau",
+    r"reward GAE $\lambda$": "algo.lmbda",
+    r"entropy GAE $\lambda_e$": "algo.entropy_lmbda",
+    r"PPO clip range $\epsilon$": "algo.clip_epsilon",
+    r"gain step size $\eta$": "algo.gain_step_size",
+    "learning rate": "algo.lr",
+    r"$p_\text{trunc}$": "env.p_trunc",
+    "EAPO $c_2$": "algo.c2",
+    "log std. init.": "algo.log_std_init",
+    "adv. minibatch norm.": "algo.normalize_advantage",
+    "max grad. norm.": "algo.max_grad_norm",
+    "num. envs.": "algo.num_envs",
+    "num. rollout steps": "algo.rollout_steps",
+    "num. epochs": "algo.epochs",
+    "batch size": "algo.minibatch_size",
+    "vf. coef.": "algo.vf_coef",
+}
+
+
+def test_defaults_are_table_one_of_the_report():
+    table = _table_one()
+    cfg = compose_config([])
+    for name, field in TABLE_ONE_FIELDS.items():
+        assert OmegaConf.select(cfg, field) == _tex_value(table[name]), (name, field)
+    # reset noise: the text's σ = 6.0 by default, Table I's "variance 4.0" as env=icra2025_var4
+    assert cfg.env.reset_std == 6.0
+    assert compose_config(["env=icra2025_var4"]).env.reset_std ** 2 == _tex_value(table["reset noise variance"])
+    # the rest of the report's run: pendubot, 30M frames, 256/512 ReLU nets, Q, α, no torque term, v_max 30
+    assert (cfg.robot.name, cfg.algo.total_frames) == ("pendubot", 30_000_000)
+    assert (list(cfg.algo.policy_hidden_sizes), list(cfg.algo.critic_hidden_sizes)) == (
+        [256, 256],
+        [512, 512],
+    )
+    assert (list(cfg.env.reward.q), cfg.env.reward.alpha, cfg.env.reward.r) == ([100, 100, 4, 2], 0.001, 0.0)
+    assert (cfg.env.max_velocity, cfg.env.dt, cfg.algo.adam_eps) == (30.0, 0.01, 1e-5)
+    assert (cfg.collector.name, cfg.logger.backend, cfg.logger.mode) == ("single", "wandb", "offline")
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        [],
+        ["robot=acrobot"],
+        ["+experiment=smoke"],
+        ["+experiment=iros2024"],
+        ["env=icra2025_var4", "logger=csv", "collector=multi_sync"],
+        ["env.reset_std=[6.0,6.0,2.0,2.0]", "algo.entropy_lmbda=null", "env.max_episode_steps=1000"],
+    ],
+)
+def test_presets_compose_and_validate(overrides):
+    validate_config(compose_config(overrides))
+
+
+def test_iros2024_preset_follows_the_released_checkpoints():
+    cfg = compose_config(["+experiment=iros2024"])
+    assert (cfg.algo.tau, cfg.algo.entropy_lmbda, cfg.algo.log_std_init) == (1.0, None, -1.0)
+    assert (list(cfg.env.reward.q), cfg.env.reward.r, cfg.env.p_trunc, cfg.env.max_episode_steps) == (
+        [50, 50, 4, 2],
+        1.0,
+        0.001,
+        1000,
+    )
+
+
+@pytest.mark.parametrize(
+    ("override", "field"),
+    [
+        ("algo.lr=-0.001", "algo.lr"),
+        ("algo.lmbda=1.5", "algo.lmbda"),
+        ("algo.clip_epsilon=0", "algo.clip_epsilon"),
+        ("algo.minibatch_size=100000", "algo.minibatch_size"),
+        ("algo.total_frames=100", "algo.total_frames"),
+        ("algo.policy_hidden_sizes=[]", "algo.policy_hidden_sizes"),
+        ("algo.activation=gelu", "algo.activation"),
+        ("env.p_trunc=1.0", "env.p_trunc"),
+        ("env.reward.q=[1,2,3]", "env.reward.q"),
+        ("env.encoding=polar", "env.encoding"),
+        ("env.reset_std=-1", "env.reset_std"),
+        ("robot.name=cartpole", "robot.name"),
+        ("collector.num_workers=3", "collector.num_workers"),
+        ("device.name=tpu", "device.name"),
+        ("eval.seeds=[]", "eval.seeds"),
+        ("logger.mode=online", "logger.mode"),
+        ("resume=/no/such/checkpoint.pt", "resume"),
+    ],
+)
+def test_bad_values_fail_at_start_up_naming_the_field(override, field):
+    overrides = ["collector=multi_sync", override] if field == "collector.num_workers" else [override]
+    cfg = compose_config(overrides)
+    with pytest.raises(ConfigError, match=rf"(?m)^  {re.escape(field)}: .*(got|must)"):
+        validate_config(cfg)
+
+
+def test_every_bad_field_is_reported_at_once():
+    cfg = compose_config(["algo.lr=0", "env.dt=-0.01", "eval.interval_frames=-5"])
+    with pytest.raises(ConfigError) as info:
+        validate_config(cfg)
+    assert [line.split(":")[0].strip() for line in str(info.value).splitlines()[1:]] == [
+        "algo.lr",
+        "env.dt",
+        "eval.interval_frames",
+    ]
+
+
+def test_train_refuses_a_bad_config_before_building_anything(recipe, tmp_path):
+    with pytest.raises(ConfigError, match=r"algo\.epochs"):
+        recipe.train(compose_config([*TINY, "algo.epochs=0"]), run_dir=tmp_path)
+    assert not (tmp_path / "checkpoints").exists()
+
+
+# ----------------------------------------------------------------------------------------------- values
+@pytest.mark.parametrize("workers", [1, 2])
+def test_critic_values_on_distinct_observations_match_the_estimators_own(workers):
+    """write_critic_values + AREntropyGAE(skip_existing) == AREntropyGAE running the critic on roots and nexts,
+    on a batch with many truncations, for the single ([N, T]) and the multi-worker ([W, N/W, T]) layout."""
+    from torchrl.collectors import Collector
+
+    from areapo_torchrl.objectives import AREntropyGAE
+    from areapo_torchrl.training.builders import make_actor_critic, make_env, make_estimator
+    from areapo_torchrl.training.values import write_critic_values
+
+    cfg = compose_config([*TINY, "env.p_trunc=0.2"])
+    torch.manual_seed(0)
+    env = make_env(cfg)
+    actor, critic = make_actor_critic(cfg, env)
+    collector = Collector(env, actor, frames_per_batch=8 * 32, total_frames=-1)
+    data = next(iter(collector))
+    collector.shutdown()
+    if workers == 2:
+        data = data.reshape(2, 4, 32)
+        data.names = [None, None, "time"]
+    assert data.get(("next", "done")).sum() > 20
+    reference = AREntropyGAE(value_network=critic, lmbda=0.8, entropy_lmbda=0.6, tau=1.5)(data.clone())
+    ours = make_estimator(cfg, critic)(write_critic_values(critic, data.clone()))
+    for key in (
+        "state_value",
+        ("next", "state_value"),
+        ("next", "entropy_value"),
+        "advantage",
+        "value_target",
+        "entropy_value_target",
+    ):
+        torch.testing.assert_close(ours.get(key), reference.get(key), rtol=1e-5, atol=1e-5)
+
+
+# ----------------------------------------------------------------------------------------------- runs
+@pytest.fixture(scope="module")
+def tiny_runs(recipe, tmp_path_factory):
+    """An uninterrupted 4-iteration run, its 2-iteration prefix, and the prefix resumed to 4 iterations."""
+    root = tmp_path_factory.mktemp("runs")
+    full = recipe.train(compose_config([*TINY, "logger=csv"]), run_dir=root / "full")
+    half = recipe.train(compose_config([*TINY, "algo.total_frames=512"]), run_dir=root / "half")
+    resumed = recipe.train(compose_config([*TINY, f"resume={half.last_checkpoint}"]), run_dir=root / "resumed")
+    return full, half, resumed
+
+
+def test_resumed_run_matches_the_uninterrupted_one(tiny_runs):
+    full, half, resumed = tiny_runs
+    assert (half.frames, resumed.frames, full.frames) == (512, 1024, 1024)
+    a, b = _state(full.last_checkpoint), _state(resumed.last_checkpoint)
+    for part in ("actor", "critic", "estimator", "obs_norm"):
+        _assert_same_tensors(a[part], b[part])
+    assert [h["train/reward"] for h in resumed.history] == [h["train/reward"] for h in full.history[2:]]
+    assert a["estimator"]["gain_trace"] > 0  # the gains did move
+
+
+def test_csv_logger_writes_one_file_per_metric(tiny_runs):
+    full = tiny_runs[0]
+    scalars = full.run_dir / "csv" / "scalars"
+    rows = (scalars / "train" / "loss_policy.csv").read_text().splitlines()
+    assert [int(r.split(",")[0]) for r in rows] == [256, 512, 768, 1024]  # step = frames
+    assert (scalars / "eval" / "score.csv").is_file()
+    assert "gain_step_size" in next((full.run_dir / "csv" / "texts").rglob("*")).read_text()
+
+
+def test_same_seed_gives_the_same_run_and_another_seed_does_not(recipe, tiny_runs, tmp_path):
+    full = tiny_runs[0]
+    again = recipe.train(compose_config(TINY), run_dir=tmp_path / "again")
+    other = recipe.train(compose_config([*TINY, "seed=1"]), run_dir=tmp_path / "other")
+    assert _without_timing(again.history) == _without_timing(full.history)
+    _assert_same_tensors(_state(again.last_checkpoint)["actor"], _state(full.last_checkpoint)["actor"])
+    assert other.history[-1]["train/reward"] != full.history[-1]["train/reward"]
+
+
+def test_resume_with_a_different_config_is_refused(recipe, tiny_runs, tmp_path):
+    half = tiny_runs[1]
+    cfg = compose_config([*TINY, "algo.tau=0.5", "env.p_trunc=0.01", f"resume={half.last_checkpoint}"])
+    with pytest.raises(
+        CheckpointError,
+        match=r"(?s)config differs.*algo\.tau: 1\.5 in the checkpoint, 0\.5 now"
+        r".*env\.p_trunc",
+    ):
+        recipe.train(cfg, run_dir=tmp_path)
+    done = compose_config([*TINY, "algo.total_frames=512", f"resume={half.last_checkpoint}"])
+    with pytest.raises(CheckpointError, match=r"raise algo\.total_frames"):
+        recipe.train(done, run_dir=tmp_path)
+
+
+def test_checkpoint_holds_the_training_state_and_a_deployable_bundle(tiny_runs):
+    full = tiny_runs[0]
+    state = load_checkpoint(full.last_checkpoint)
+    assert state["frames"] == 1024 and state["iteration"] == 4
+    assert state["config"]["algo"]["num_envs"] == 8
+    assert set(state["rng"]["global"]) >= {"torch", "numpy", "python"}
+    assert "env.base_env.generator" in state["rng"]["env"]
+    assert state["collector"]["carrier"]["state"].shape == (8, 4)
+    assert float(state["estimator"]["gain_trace"]) == pytest.approx(1 - 0.99**4)  # o after 4 batches
+    bundle = state["policy"]
+    assert (bundle["robot"], bundle["encoding"], bundle["max_velocity"], bundle["max_torque"]) == (
+        "pendubot",
+        "realaigym",
+        30.0,
+        6.0,
+    )
+    torch.testing.assert_close(bundle["obs_norm"]["mean"], state["obs_norm"]["mean"])
+    net = PolicyNetwork(**bundle["network"])
+    net.load_state_dict(bundle["state_dict"])
+    actor_weights = {k.split("module.0.module.")[-1]: v for k, v in state["actor"].items()}
+    torch.testing.assert_close(net.state_dict()["mean.weight"], actor_weights["mean.weight"])
+    best = load_checkpoint(full.best_checkpoint)
+    assert best["best_score"] == full.best_score == max(h["eval/score"] for h in full.history if "eval/score" in h)
+
+
+def test_smoke_experiment_runs_from_the_command_line(tmp_path):
+    """`python recipes/train.py +experiment=smoke`: offline wandb run, metrics, checkpoints that evaluate."""
+    run_dir = tmp_path / "smoke"
+    env = {**os.environ, "WANDB_MODE": "offline", "WANDB_SILENT": "true"}
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "recipes/train.py",
+            "+experiment=smoke",
+            "algo.total_frames=2048",
+            "eval.interval_frames=1024",
+            "eval.seeds=[0]",
+            "progress_bar=false",
+            f"hydra.run.dir={run_dir}",
+        ],
+        cwd=PROJECT_ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    runs = list((run_dir / "wandb").glob("offline-run-*/run-*.wandb"))
+    assert len(runs) == 1
+    record = runs[0].read_bytes()
+    for metric in (
+        "train/loss_policy",
+        "train/loss_value",
+        "train/loss_entropy_value",
+        "train/reward_gain",
+        "train/entropy_gain",
+        "train/approx_kl",
+        "train/clip_fraction",
+        "train/explained_variance",
+        "train/frames_per_s",
+        "eval/score",
+        "gain_step_size",
+    ):  # the last one: the logged config
+        assert metric.encode() in record, metric
+    assert (run_dir / ".hydra" / "config.yaml").is_file()
+    for name in ("last.pt", "best.pt"):
+        state = load_checkpoint(run_dir / "checkpoints" / name)
+        assert state["frames"] == 2048 or name == "best.pt"
+    _evaluates(run_dir / "checkpoints" / "last.pt", tmp_path / "results.json", env)
+
+
+def _evaluates(path: Path, output: Path, env: dict) -> None:
+    """The checkpoint deploys: as a controller, and in `recipes/evaluate.py policy=<path>` (a 1 s trial)."""
+    evaluation = pytest.importorskip("areapo_torchrl.evaluation")
+    if not hasattr(evaluation, "load_controller"):
+        pytest.skip("areapo_torchrl.evaluation.load_controller is not available yet")
+    controller = evaluation.load_controller(str(path), "pendubot")
+    torque = controller(torch.zeros(3, 4))
+    assert torque.shape == (3, 2) and torch.all(torque[:, 1] == 0) and torch.all(torque.abs() <= 6.0)
+    if not (PROJECT_ROOT / "recipes" / "evaluate.py").is_file():
+        pytest.skip("recipes/evaluate.py is not available yet")
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "recipes/evaluate.py",
+            "robot=pendubot",
+            f"policy={path}",
+            "duration=1.0",
+            "plots.enabled=false",
+            "progress=false",
+            f"output={output}",
+        ],
+        cwd=PROJECT_ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert 0.0 <= json.loads(output.read_text())["mean_score"] <= 1.0
+
+
+def test_multi_process_collector_trains_and_checkpoints(recipe, tmp_path):
+    result = recipe.train(compose_config([*TINY, "collector=multi_sync", "algo.total_frames=512"]), run_dir=tmp_path)
+    state = load_checkpoint(result.last_checkpoint)
+    assert result.frames == 512 and state["collector"]["carrier"] is None
+    assert state["obs_norm"]["count"] > 100  # worker 0's statistics, not the idle local env's
+    assert torch.isfinite(torch.tensor([h["train/loss_value"] for h in result.history])).all()
+
+
+@pytest.mark.slow
+def test_the_policy_learns(recipe, tmp_path):
+    """20 iterations of 1024 frames: the mean training reward rises clearly (≈ −1.6 → −1.0 on CPU)."""
+    cfg = compose_config(
+        [
+            "+experiment=smoke",
+            "logger=none",
+            "progress_bar=false",
+            "eval.interval_frames=0",
+            "eval.at_end=false",
+            "algo.total_frames=20480",
+        ]
+    )
+    history = recipe.train(cfg, run_dir=tmp_path).history
+    rewards = [h["train/reward"] for h in history]
+    first, last = sum(rewards[:4]) / 4, sum(rewards[-4:]) / 4
+    assert last > first + 0.2, rewards
+    assert history[-1]["train/reward_gain"] > history[4]["train/reward_gain"]
