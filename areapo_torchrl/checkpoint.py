@@ -1,4 +1,4 @@
-"""Training checkpoints and the deployable policy bundle (contracts §4).
+"""Training checkpoints and the deployable policy bundle.
 
 A **policy bundle** is the plain dict a deployed controller needs (format_version 1)::
 
@@ -91,7 +91,7 @@ def make_policy_bundle(
     max_torque: float,
     obs_norm: Mapping[str, Any] | None,
 ) -> dict[str, Any]:
-    """The deployable policy bundle (contracts §4) of a ``PolicyNetwork`` and its observation statistics.
+    """The deployable policy bundle (module docstring) of a ``PolicyNetwork`` and its observation statistics.
 
     Tensors are detached CPU copies, so the bundle stays valid while training goes on.
     """

@@ -3,7 +3,10 @@
 Both estimators run as modules on a ``[N, T]`` tensordict whose values are already present (``value_network=None``),
 so the figure is the estimator itself: AR-EAPO does two GAEs (reward and entropy streams) plus the entropy
 reward and the gain centring; torchrl's ``GAE`` (default settings: the loop kernel) does one. ``--with-critic``
-adds a run where both call the report's 4→512→512 critic (one two-head call for AR-EAPO, one head for GAE).
+adds a run where both call the report's 4→512→512 critic (one two-head call for AR-EAPO, one head for GAE):
+``areapo_ms`` is ``AREntropyGAE(shifted=True)`` (the critic over the distinct observations only, as the training
+recipe runs it), ``gae_ms`` torchrl's default ``GAE`` (root and next stacked), plus ``areapo_unshifted_ms`` and
+``gae_shifted_ms`` (torchrl's budgeted ``shifted=True``, which masks samples displaced by resets).
 
 Prints one line per case and, last, a JSON line with ``areapo_ms``, ``gae_ms`` and ``ratio`` (medians, for the
 largest batch) plus every case.
@@ -40,11 +43,14 @@ def make_batch(num_envs: int, num_steps: int, device: torch.device, with_values:
         return torch.randn(*shape, *tail, generator=gen)
 
     truncated = torch.rand(*shape, 1, generator=gen) < 0.005
+    obs, final_obs = randn(OBS_DIM), randn(OBS_DIM)
+    # collector layout: the next observation is the next root unless truncated (or at the last step)
+    next_obs = torch.where(truncated, final_obs, torch.cat((obs[:, 1:], final_obs[:, -1:]), 1))
     data = {
-        "observation": randn(OBS_DIM),
+        "observation": obs,
         "action_log_prob": randn(),
         "next": {
-            "observation": randn(OBS_DIM),
+            "observation": next_obs,
             "reward": randn(1),
             "done": truncated.clone(),
             "terminated": torch.zeros_like(truncated),
@@ -113,15 +119,19 @@ def main() -> None:
     if args.with_critic:
         torch.manual_seed(0)
         net = CriticNetwork(OBS_DIM).to(device)
-        areapo_net = AREntropyGAE(value_network=make_critic(net), device=device)
         value_net = TensorDictModule(ValueHead(net), in_keys=["observation"], out_keys=["state_value"])
-        gae_net = GAE(gamma=1.0, lmbda=0.8, value_network=value_net, device=device)
+        estimators = {
+            "areapo_ms": AREntropyGAE(value_network=make_critic(net), shifted=True, device=device),
+            "gae_ms": GAE(gamma=1.0, lmbda=0.8, value_network=value_net, device=device),
+            "areapo_unshifted_ms": AREntropyGAE(value_network=make_critic(net), device=device),
+            "gae_shifted_ms": GAE(gamma=1.0, lmbda=0.8, value_network=value_net, shifted=True, device=device),
+        }
         num_envs, num_steps = SIZES[0]
         td = make_batch(num_envs, num_steps, device, with_values=False)
         repeats = max(3, args.repeats // 4)
         case = {
-            "areapo_ms": median_ms(lambda: areapo_net(td.copy()), repeats, device, warmup=1),
-            "gae_ms": median_ms(lambda: gae_net(td.copy()), repeats, device, warmup=1),
+            name: median_ms(lambda estimator=estimator: estimator(td.copy()), repeats, device, warmup=1)
+            for name, estimator in estimators.items()
         }
         case["ratio"] = case["areapo_ms"] / case["gae_ms"]
         cases[f"{num_envs}x{num_steps}_with_critic"] = case

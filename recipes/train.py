@@ -49,7 +49,6 @@ from areapo_torchrl.training.state import (
     restore_training_state,
     training_state,
 )
-from areapo_torchrl.training.values import write_critic_values
 
 log = logging.getLogger("areapo_torchrl.train")
 
@@ -130,8 +129,8 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
             counters.iteration += 1
 
             # ---- 2. AREntropyGAE: advantages centred by the current gains ρ_r, ρ_e; then one gain update
-            #         (the critic runs once over the batch's distinct observations)
-            data = estimator(write_critic_values(critic, data), update_gain=True)
+            #         (shifted: the critic runs once over the batch's distinct observations)
+            data = estimator(data, update_gain=True)
 
             # ---- 3. epochs × minibatches without replacement → AREAPOLoss → Adam with grad-norm clip
             buffer.extend(data.reshape(-1).select(*loss_module.in_keys))

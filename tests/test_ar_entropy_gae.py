@@ -1,4 +1,4 @@
-"""``AREntropyGAE``: keys, critic layouts, the gain buffers and torchrl compatibility."""
+"""``AREntropyGAE``: keys, critic layouts, ``shifted``, the gain buffers and torchrl compatibility."""
 
 from __future__ import annotations
 
@@ -7,8 +7,10 @@ import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 from torch import nn
+from torchrl.collectors import Collector
 from torchrl.objectives.value import GAE
 
+from areapo_torchrl.envs.factory import make_training_env
 from areapo_torchrl.modules import CriticNetwork, make_actor, make_critic
 from areapo_torchrl.objectives import AREAPOLoss, AREntropyGAE
 from areapo_torchrl.objectives.functional import ar_entropy_gae
@@ -16,8 +18,11 @@ from areapo_torchrl.objectives.functional import ar_entropy_gae
 OBS_DIM = 3
 
 
-def collected_batch(num_envs: int = 4, num_steps: int = 16, seed: int = 0) -> TensorDict:
-    """A collector-like [N, T] batch: truncations mid-rollout, terminated never, dims named [None, "time"]."""
+def collected_batch(
+    num_envs: int = 4, num_steps: int = 16, seed: int = 0, dtype: torch.dtype = torch.float32
+) -> TensorDict:
+    """A collector-like [N, T] batch: truncations mid-rollout and at the last step, terminated never, dims named
+    [None, "time"]; ("next", "observation") at t is "observation" at t + 1 unless truncated."""
     gen = torch.Generator().manual_seed(seed)
     shape = (num_envs, num_steps)
     obs = torch.randn(*shape, OBS_DIM, generator=gen)
@@ -38,7 +43,7 @@ def collected_batch(num_envs: int = 4, num_steps: int = 16, seed: int = 0) -> Te
             },
         },
         batch_size=shape,
-    )
+    ).apply(lambda x: x.to(dtype) if x.is_floating_point() else x)
     td.refine_names(None, "time")
     return td
 
@@ -130,10 +135,123 @@ def test_two_critics_and_precomputed_values_give_the_same_result():
             raise AssertionError("skip_existing=True must not run the critic")
 
     boom = TensorDictModule(Boom(), in_keys=["observation"], out_keys=["state_value", "entropy_value"])
-    reused = AREntropyGAE(value_network=boom, skip_existing=True)(precomputed.clone())
-    for out in (two, from_td, reused):
+    reused = [
+        AREntropyGAE(value_network=boom, skip_existing=True, shifted=shifted)(precomputed.clone())
+        for shifted in (False, True)
+    ]
+    for out in (two, from_td, *reused):
         for key in ("advantage", "value_target", "entropy_value_target"):
             torch.testing.assert_close(out[key], reference[key], rtol=0, atol=1e-6)
+
+
+# ----------------------------------------------------------------------------------------------- shifted
+class RowCounter(nn.Module):
+    """A critic that records how many observations (rows) each call evaluates."""
+
+    def __init__(self, critic: CriticNetwork) -> None:
+        super().__init__()
+        self.critic, self.rows = critic, []
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        self.rows.append(obs.shape[:-1].numel())
+        return self.critic(obs)
+
+
+def counted_critics(net: CriticNetwork, layout: str) -> tuple[dict, list[RowCounter]]:
+    """The estimator's critic kwargs for the ``"shared"`` two-head or the ``"two"``-critic layout, and the
+    row counters of each network."""
+    if layout == "shared":
+        counter = RowCounter(net)
+        critic = TensorDictModule(counter, in_keys=["observation"], out_keys=["state_value", "entropy_value"])
+        return {"value_network": critic}, [counter]
+    counters = [RowCounter(net), RowCounter(net)]
+    value_net = TensorDictModule(Head(counters[0], 0), in_keys=["observation"], out_keys=["state_value"])
+    entropy_net = TensorDictModule(Head(counters[1], 1), in_keys=["observation"], out_keys=["entropy_value"])
+    return {"value_network": value_net, "entropy_value_network": entropy_net}, counters
+
+
+def in_layout(td: TensorDict, layout: str) -> TensorDict:
+    """An [N, T] batch as [N, T], as multi-worker [W, N/W, T], or time-first [T, N] (named "time")."""
+    num_envs, num_steps = td.batch_size
+    if layout == "[N, T]":
+        return td
+    if layout == "[W, N/W, T]":
+        return td.reshape(2, num_envs // 2, num_steps).refine_names(None, None, "time")
+    return td.apply(lambda x: x.transpose(0, 1), batch_size=[num_steps, num_envs], names=["time", None])
+
+
+ESTIMATOR_OUTPUTS = (
+    "advantage",
+    "value_target",
+    "entropy_value_target",
+    "reward_advantage",
+    "entropy_advantage",
+    "state_value",
+    "entropy_value",
+    ("next", "state_value"),
+    ("next", "entropy_value"),
+)
+
+
+@pytest.mark.parametrize("layout", ["[N, T]", "[W, N/W, T]", "[T, N]"])
+@pytest.mark.parametrize("critic_layout", ["shared", "two"])
+def test_shifted_gives_the_same_values_from_fewer_critic_rows(critic_layout, layout):
+    torch.manual_seed(0)
+    net = CriticNetwork(OBS_DIM, hidden_sizes=(16, 16)).double()
+    td = collected_batch(num_envs=8, num_steps=32, seed=10, dtype=torch.float64)
+    done = td["next", "done"].squeeze(-1)
+    done[::2, -1] = False  # half the rollouts end mid-episode: their last s'_t is distinct without a done
+    td["next", "truncated"] = td["next", "done"].clone()
+    assert done[:, :-1].sum() >= 10 and 0 < done[:, -1].sum() < 8
+    distinct_rows = int(done[:, :-1].sum()) + 8  # the done steps before the last plus every last step
+    td = in_layout(td, layout)
+    outputs, rows = {}, {}
+    for shifted in (False, True):
+        critics, counters = counted_critics(net, critic_layout)
+        outputs[shifted] = AREntropyGAE(**critics, shifted=shifted)(td.clone())
+        rows[shifted] = [sum(counter.rows) for counter in counters]
+    for key in ESTIMATOR_OUTPUTS:
+        # float64: the rows sit at other places of the critic's matmuls, so only last-bit rounding may differ
+        torch.testing.assert_close(outputs[True][key], outputs[False][key], rtol=0, atol=1e-12)
+    assert rows[False] == [2 * td.numel()] * len(rows[False])
+    assert rows[True] == [td.numel() + distinct_rows] * len(rows[True])
+
+
+def test_shifted_uses_the_functional_params_and_refuses_target_params():
+    _, critic = make_pair()
+    td = collected_batch(num_envs=8, num_steps=32, seed=11)
+    params = TensorDict.from_module(critic).apply(lambda p: 0.5 * p)
+    with_params = {
+        shifted: AREntropyGAE(value_network=critic, shifted=shifted)(td.clone(), params=params)
+        for shifted in (False, True)
+    }
+    for key in ESTIMATOR_OUTPUTS:
+        torch.testing.assert_close(with_params[True][key], with_params[False][key], rtol=0, atol=1e-6)
+    plain = AREntropyGAE(value_network=critic, shifted=True)(td.clone())
+    assert not torch.allclose(plain["next", "state_value"], with_params[True]["next", "state_value"])
+    with pytest.raises(ValueError, match="target_params"):
+        AREntropyGAE(value_network=critic, shifted=True)(td.clone(), params=params, target_params=params.clone())
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_shifted_on_collected_data_matches_the_root_and_next_evaluation(workers):
+    """A real collector batch (running observation normalisation, many truncations), in the single ([N, T]) and
+    the multi-worker ([W, N/W, T]) layout: the layout ``shifted`` relies on holds and the values agree."""
+    torch.manual_seed(0)
+    env = make_training_env("pendubot", 8, p_trunc=0.2, seed=0)
+    obs_dim = env.observation_spec["observation"].shape[-1]
+    actor = make_actor(obs_dim, env.full_action_spec_unbatched["action"], hidden_sizes=(16,))
+    critic = make_critic(obs_dim, hidden_sizes=(32, 32))
+    collector = Collector(env, actor, frames_per_batch=8 * 32, total_frames=-1)
+    data = next(iter(collector))
+    collector.shutdown()
+    if workers == 2:
+        data = in_layout(data, "[W, N/W, T]")
+    assert data["next", "done"].sum() > 20
+    reference = AREntropyGAE(value_network=critic)(data.clone())
+    shifted = AREntropyGAE(value_network=critic, shifted=True)(data.clone())
+    for key in ESTIMATOR_OUTPUTS:
+        torch.testing.assert_close(shifted[key], reference[key], rtol=0, atol=1e-6)
 
 
 def test_gain_update_happens_only_on_request_and_after_centring():

@@ -120,7 +120,7 @@ def test_a_policy_only_file_cannot_resume(tmp_path):
         load_checkpoint(path)
 
 
-def test_policy_bundle_has_the_contract_keys_and_copies_tensors():
+def test_policy_bundle_has_the_documented_keys_and_copies_tensors():
     torch.manual_seed(0)
     net = PolicyNetwork(4, hidden_sizes=(8, 8))
     bundle = make_policy_bundle(net, robot="acrobot", encoding="trig", max_velocity=20.0, max_torque=6.0, obs_norm=None)

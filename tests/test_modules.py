@@ -1,4 +1,4 @@
-"""Networks (contract §3, spec §2) and the SB3-compatible squashed Gaussian."""
+"""Networks (spec §2; the submodule names the released weights map onto) and the SB3-compatible squashed Gaussian."""
 
 from __future__ import annotations
 
@@ -147,7 +147,7 @@ def test_inverse_softplus():
 
 
 def npz_to_state_dict(arrays: np.lib.npyio.NpzFile, prefix: str) -> dict[str, torch.Tensor]:
-    """The contract's 1:1 key map: <prefix>.0/.2 -> trunk.0/.2, <prefix>.<head> -> <head>."""
+    """The 1:1 key map onto the released weights: <prefix>.0/.2 -> trunk.0/.2, <prefix>.<head> -> <head>."""
     out = {}
     for key in arrays.files:
         if key.startswith(prefix + "."):
@@ -228,7 +228,7 @@ def test_squashed_normal_bounds_density_and_samples():
 
 # ---------------------------------------------------------------------------- builders
 @pytest.mark.parametrize("log_prob", ["sb3", "torchrl"])
-def test_make_actor_writes_contract_keys(log_prob):
+def test_make_actor_writes_torchrl_keys(log_prob):
     torch.manual_seed(3)
     actor = make_actor(4, log_prob=log_prob)
     td = actor(TensorDict(observation=torch.randn(32, 4), batch_size=[32]))

@@ -202,41 +202,6 @@ def test_train_refuses_a_bad_config_before_building_anything(recipe, tmp_path):
     assert not (tmp_path / "checkpoints").exists()
 
 
-# ----------------------------------------------------------------------------------------------- values
-@pytest.mark.parametrize("workers", [1, 2])
-def test_critic_values_on_distinct_observations_match_the_estimators_own(workers):
-    """write_critic_values + AREntropyGAE(skip_existing) == AREntropyGAE running the critic on roots and nexts,
-    on a batch with many truncations, for the single ([N, T]) and the multi-worker ([W, N/W, T]) layout."""
-    from torchrl.collectors import Collector
-
-    from areapo_torchrl.objectives import AREntropyGAE
-    from areapo_torchrl.training.builders import make_actor_critic, make_env, make_estimator
-    from areapo_torchrl.training.values import write_critic_values
-
-    cfg = compose_config([*TINY, "env.p_trunc=0.2"])
-    torch.manual_seed(0)
-    env = make_env(cfg)
-    actor, critic = make_actor_critic(cfg, env)
-    collector = Collector(env, actor, frames_per_batch=8 * 32, total_frames=-1)
-    data = next(iter(collector))
-    collector.shutdown()
-    if workers == 2:
-        data = data.reshape(2, 4, 32)
-        data.names = [None, None, "time"]
-    assert data.get(("next", "done")).sum() > 20
-    reference = AREntropyGAE(value_network=critic, lmbda=0.8, entropy_lmbda=0.6, tau=1.5)(data.clone())
-    ours = make_estimator(cfg, critic)(write_critic_values(critic, data.clone()))
-    for key in (
-        "state_value",
-        ("next", "state_value"),
-        ("next", "entropy_value"),
-        "advantage",
-        "value_target",
-        "entropy_value_target",
-    ):
-        torch.testing.assert_close(ours.get(key), reference.get(key), rtol=1e-5, atol=1e-5)
-
-
 # ----------------------------------------------------------------------------------------------- runs
 @pytest.fixture(scope="module")
 def tiny_runs(recipe, tmp_path_factory):

@@ -1,6 +1,7 @@
 """Deployable controllers (batched ``state [N, 4] → torque [N, 2]``) and :func:`load_controller`.
 
-A policy controller is the deterministic AR-EAPO controller of spec §5.2 / contracts §4:
+A policy controller is the deterministic AR-EAPO controller of spec §5.2, run from a policy bundle
+(:mod:`areapo_torchrl.checkpoint`):
 
     o = encode_observation(x, encoding, v_max);  o = clip((o − μ)/sqrt(σ² + ε), ±clip)  (if normalised)
     a = tanh(μ_π(o))                                   (float32 network; observation maths in float64)
@@ -210,7 +211,7 @@ class PolicyController(nn.Module):
     # ----------------------------------------------------------------------------------------------- formats
     @classmethod
     def from_bundle(cls, bundle: Mapping[str, Any]) -> PolicyController:
-        """From a policy bundle (contracts §4)."""
+        """From a policy bundle (:mod:`areapo_torchrl.checkpoint`)."""
         if not isinstance(bundle, Mapping):
             raise TypeError(f"a policy bundle must be a dict, got {type(bundle).__name__}")
         missing = [k for k in _BUNDLE_KEYS if k not in bundle]
@@ -233,7 +234,7 @@ class PolicyController(nn.Module):
         )
 
     def to_bundle(self) -> dict[str, Any]:
-        """The policy bundle (contracts §4) that :meth:`from_bundle` rebuilds this controller from."""
+        """The policy bundle (:mod:`areapo_torchrl.checkpoint`) :meth:`from_bundle` rebuilds this controller from."""
         obs_norm = None
         if self.normalize:
             obs_norm = {

@@ -64,6 +64,13 @@ class AREntropyGAE(ValueEstimatorBase):
         gamma, entropy_gamma: γ, γ_e ∈ [0, 1] (``entropy_gamma=None`` → γ).
         skip_existing: reuse ``state_value``/``entropy_value`` (root and next) found in the tensordict instead
             of running the networks. ``False`` (default) recomputes them, as torchrl's ``GAE`` does.
+        shifted: evaluate each network once over the batch's distinct observations, as torchrl's
+            ``GAE(shifted=True)`` does: the roots s_t plus ``("next", obs)`` only where s'_t ≠ s_{t+1}, i.e.
+            where ``done`` and at the last step along the time dim (for 64 × 128 frames with few episode ends
+            ≈ 8.3k rows instead of the 16.4k of root and next stacked), and V(s'_t) = V(s_{t+1}) elsewhere.
+            The same values as ``False`` (up to the last bit of the matmul). It assumes collector-layout
+            batches (``("next", obs)`` at t is the root obs at t + 1 unless done) and one parameter set
+            (``target_params`` raise ``ValueError``).
         time_dim: the tensordict's time dimension; default: the dim named ``"time"``, else the last one.
         device: device of the gain buffers.
 
@@ -103,12 +110,13 @@ class AREntropyGAE(ValueEstimatorBase):
         gamma: float = 1.0,
         entropy_gamma: float | None = None,
         skip_existing: bool = False,
+        shifted: bool = False,
         time_dim: int | None = None,
         device: torch.device | None = None,
     ) -> None:
         if value_network is None and entropy_value_network is not None:
             raise ValueError("entropy_value_network needs a value_network for the reward values as well")
-        super().__init__(value_network=value_network, differentiable=False, device=device)
+        super().__init__(value_network=value_network, shifted=shifted, differentiable=False, device=device)
         # kept out of the module tree, as the base class does with value_network (the loss owns the critics)
         self.__dict__["entropy_value_network"] = entropy_value_network
         self.lmbda = check_unit_interval("lmbda", lmbda)
@@ -194,6 +202,13 @@ class AREntropyGAE(ValueEstimatorBase):
         self.gain_trace.copy_(new.trace)
 
     # ------------------------------------------------------------------ values
+    def _distinct_next(self, tensordict: TensorDictBase, time_dim: int) -> torch.Tensor:
+        """Boolean ``[*B, T]`` mask of the steps whose s'_t is not the next root s_{t+1}: done and the last step."""
+        done = _require(tensordict, next_key(self.tensor_keys.done), "marks where s'_t is not s_{t+1}")
+        distinct = done.reshape(*tensordict.batch_size, -1).any(-1)
+        distinct.select(time_dim, -1).fill_(True)
+        return distinct
+
     def _network_values(
         self,
         tensordict: TensorDictBase,
@@ -201,9 +216,10 @@ class AREntropyGAE(ValueEstimatorBase):
         out_keys: list[NestedKey],
         params: TensorDictBase | None,
         target_params: TensorDictBase | None,
+        time_dim: int,
     ) -> list[tuple[torch.Tensor, torch.Tensor]]:
-        """[(V(s_t), V(s'_t)) for each out key]: one forward over root and "next" stacked (two with
-        target_params)."""
+        """[(V(s_t), V(s'_t)) for each out key] from one forward: over root and "next" stacked, or with
+        ``shifted`` over the roots plus the distinct next rows (two forwards with ``target_params``)."""
         for key in net.in_keys:
             _require(tensordict, key, "input of the value network")
             _require(tensordict, next_key(key), "input of the value network at the next step")
@@ -214,6 +230,18 @@ class AREntropyGAE(ValueEstimatorBase):
             with p.to_module(net) if p is not None else nullcontext():
                 return net(data)
 
+        if self.shifted:
+            distinct = self._distinct_next(tensordict, time_dim)
+            out = run(torch.cat([root.reshape(-1), nxt[distinct]]), params)
+            num_roots = root.numel()
+            pairs = []
+            for key in out_keys:
+                values = out.get(key)
+                value = values[:num_roots].reshape(*root.batch_size, *values.shape[1:])
+                next_value = value.roll(-1, time_dim)  # V(s_{t+1}); the wrapped last step is distinct
+                next_value[distinct] = values[num_roots:]
+                pairs.append((value, next_value))
+            return pairs
         if target_params is None:
             out = run(torch.stack([root, nxt], 0), params)
             return [(out.get(k)[0], out.get(k)[1]) for k in out_keys]
@@ -221,7 +249,11 @@ class AREntropyGAE(ValueEstimatorBase):
         return [(out_root.get(k), out_next.get(k)) for k in out_keys]
 
     def _values(
-        self, tensordict: TensorDictBase, params: TensorDictBase | None, target_params: TensorDictBase | None
+        self,
+        tensordict: TensorDictBase,
+        params: TensorDictBase | None,
+        target_params: TensorDictBase | None,
+        time_dim: int,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         keys = self.tensor_keys
         value_keys = (keys.value, next_key(keys.value), keys.entropy_value, next_key(keys.entropy_value))
@@ -229,14 +261,21 @@ class AREntropyGAE(ValueEstimatorBase):
         if self.value_network is None or (self.reuse_values and present):
             v, v_next, h, h_next = (_require(tensordict, k, "no value network given") for k in value_keys)
             return v, v_next, h, h_next
+        if self.shifted and target_params is not None and target_params is not params:
+            raise ValueError(
+                "AREntropyGAE(shifted=True) computes V(s_t) and V(s'_t) in one forward with one parameter set: "
+                "target_params cannot be used (build the estimator with shifted=False)"
+            )
         if self.entropy_value_network is None:  # shared trunk, both heads in one call
             (v, v_next), (h, h_next) = self._network_values(
-                tensordict, self.value_network, [keys.value, keys.entropy_value], params, target_params
+                tensordict, self.value_network, [keys.value, keys.entropy_value], params, target_params, time_dim
             )
         else:
-            ((v, v_next),) = self._network_values(tensordict, self.value_network, [keys.value], params, target_params)
+            ((v, v_next),) = self._network_values(
+                tensordict, self.value_network, [keys.value], params, target_params, time_dim
+            )
             ((h, h_next),) = self._network_values(
-                tensordict, self.entropy_value_network, [keys.entropy_value], None, None
+                tensordict, self.entropy_value_network, [keys.entropy_value], None, None, time_dim
             )
         for key, value in zip(value_keys, (v, v_next, h, h_next)):
             tensordict.set(key, value)
@@ -265,7 +304,13 @@ class AREntropyGAE(ValueEstimatorBase):
         done = _require(tensordict, next_key(keys.done), "cuts the λ-trace")
         terminated = _require(tensordict, next_key(keys.terminated), "removes the bootstrap")
         log_prob = _require(tensordict, keys.sample_log_prob, "log π_old(a|s) of the sampled action")
-        v, v_next, h, h_next = self._values(tensordict, params, target_params)
+        time_dim = self._get_time_dim(time_dim, tensordict)
+        if not 0 <= time_dim < tensordict.batch_dims:
+            raise ValueError(
+                f"AREntropyGAE: time_dim={time_dim} is not a batch dimension of batch_size "
+                f"{tuple(tensordict.batch_size)}"
+            )
+        v, v_next, h, h_next = self._values(tensordict, params, target_params, time_dim)
         if log_prob.shape == tensordict.batch_size:
             log_prob = log_prob.unsqueeze(-1)
         if log_prob.shape != h.shape:
@@ -289,7 +334,7 @@ class AREntropyGAE(ValueEstimatorBase):
             entropy_lmbda=self.entropy_lmbda,
             gamma=self.gamma,
             entropy_gamma=self.entropy_gamma,
-            time_dim=self._get_time_dim(time_dim, tensordict),
+            time_dim=time_dim,
         )
         tensordict.set(next_key(keys.entropy_reward), ent_reward)
         tensordict.set(keys.reward_advantage, out.reward_advantage)
@@ -310,5 +355,6 @@ class AREntropyGAE(ValueEstimatorBase):
     def extra_repr(self) -> str:
         return (
             f"lmbda={self.lmbda}, entropy_lmbda={self.entropy_lmbda}, tau={self.tau}, "
-            f"gain_step_size={self.gain_step_size}, gamma={self.gamma}, entropy_gamma={self.entropy_gamma}"
+            f"gain_step_size={self.gain_step_size}, gamma={self.gamma}, entropy_gamma={self.entropy_gamma}, "
+            f"shifted={self.shifted}"
         )

@@ -1,9 +1,9 @@
 """The training recipe's helpers (the loop itself is ``recipes/train.py``).
 
 ``config_validation`` (``validate_config``), ``builders`` (env, actor/critic, estimator, loss, optimiser,
-collector, replay buffer, logger from the config), ``values`` (critic values over a batch's distinct
-observations), ``state`` (what a checkpoint holds; resume), ``evaluation`` (periodic evaluation),
-``metrics`` (per-iteration metrics), ``runtime`` (seeding, threads, run dir, frame schedules).
+collector, replay buffer, logger from the config), ``state`` (what a checkpoint holds; resume),
+``evaluation`` (periodic evaluation), ``metrics`` (per-iteration metrics), ``runtime`` (seeding, threads,
+run dir, frame schedules).
 """
 
 from areapo_torchrl.training.config_validation import ConfigError, validate_config

@@ -126,13 +126,15 @@ def policy_network(actor: ProbabilisticActor) -> PolicyNetwork:
 def make_estimator(cfg: DictConfig, critic: TensorDictModule) -> AREntropyGAE:
     """``AREntropyGAE`` (γ = 1, λ, λ_e, τ, η) over the shared-trunk two-head critic, spec §3.
 
-    ``skip_existing=True``: it uses the values :func:`~areapo_torchrl.training.values.write_critic_values`
-    put into the batch (and runs ``critic`` itself on a batch without them).
+    ``shifted=True``: one critic forward over the batch's distinct observations (s_t for all t, s'_t only where
+    done and at the last step) instead of over roots and nexts stacked; the same values, about half the rows.
+    ``skip_existing=True``: values already in the batch are used as they are.
     """
     algo = cfg.algo
     return AREntropyGAE(
         value_network=critic,
         skip_existing=True,
+        shifted=True,
         lmbda=float(algo.lmbda),
         entropy_lmbda=None if algo.entropy_lmbda is None else float(algo.entropy_lmbda),
         tau=float(algo.tau),

@@ -114,8 +114,9 @@ def _max_torque(env: EnvBase) -> float:
 
 
 def policy_bundle(cfg: DictConfig, actor: ProbabilisticActor, env: EnvBase) -> dict[str, Any]:
-    """The deployable policy bundle (contracts §4): network, encoding, v_max, torque limit, and the statistics
-    of ``env``'s normaliser (for ``collector=multi_sync`` the caller first pulls worker 0's into it)."""
+    """The deployable policy bundle (:mod:`areapo_torchrl.checkpoint`): network, encoding, v_max, torque limit,
+    and the statistics of ``env``'s normaliser (for ``collector=multi_sync`` the caller first pulls worker 0's
+    into it)."""
     norm = observation_normalizer(env)
     return make_policy_bundle(
         policy_network(actor),
