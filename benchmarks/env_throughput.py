@@ -1,14 +1,19 @@
 """Env throughput: steps/s of the batched torchrl double pendulum vs a single-trajectory numpy RK4 loop.
 
-Measures, at batch 1, 64, 4096 and 65536, float32 and float64, eager and compiled (``compile_dynamics=True``):
+Measures, at batch 1, 64, 4096 and 65536, float32 and float64, eager and compiled:
 
 * ``env``: ``make_training_env(...).rollout(T, break_when_any_done=False)`` with the training transforms
   (Gaussian reset, encoding, velocity scaling, reward, Bernoulli truncation, running normalisation,
   InitTracker) and uniform random actions from the action spec; steps/s = batch·T / wall time;
-* ``kernel``: the raw plant step :func:`areapo_torchrl.envs.double_pendulum.advance` (torque map, clip, RK4
-  step of ``dynamics.step``, finiteness test), steps/s = batch / time per call;
-* ``soa-proposal`` (with ``--proposal``): the same RK4 step written on unbound columns (no 2×2 matrices), a
-  speed-up proposed for ``dynamics.py`` (checked against ``dynamics.step`` before timing);
+  compiled = ``compile_dynamics=True``;
+* ``kernel``: the raw plant step :func:`areapo_torchrl.envs.dynamics.step` (clip, RK4), eager or under
+  ``torch.compile``; steps/s = batch / time per call;
+* ``kernel-colmajor`` (compiled only): the same compiled step fed column-major inputs ``[4, B]`` (the
+  transposing copies included), which is how ``compile_dynamics=True`` runs it (inductor vectorises only
+  contiguous loads);
+* ``torchrl-floor`` (eager only): the same ``rollout`` of a no-op env with the training env's specs and keys,
+  the same number of (no-op) transforms and the same reset frequency (done ~ Bernoulli(p_trunc) per env and
+  step): torchrl's and tensordict's fixed cost per step, which no change to our env or transforms can remove;
 * ``baseline``: one trajectory of the same plant in plain numpy, written like the official RealAIGym
   ``DoublePendulumPlant.forward_dynamics`` + ``Simulator.runge_integrator`` (``np.linalg.inv(M)``, RK4,
   dt = 0.01).
@@ -18,7 +23,9 @@ oversubscribe and are slower).
 
 Each figure is the median over repeats. The last stdout line is one JSON object (keys
 ``steps_per_s_b{B}_{f32,f64}[_compiled]``, ``kernel_steps_per_s_b{B}_{f32,f64}[_compiled]``,
-``baseline_steps_per_s``, ``ratio`` = ``steps_per_s_b4096_f32 / baseline_steps_per_s``, ``ratio_compiled``).
+``kernel_colmajor_steps_per_s_b{B}_{f32,f64}_compiled``, ``floor_steps_per_s_b{B}_{f32,f64}``,
+``baseline_steps_per_s``, ``ratio`` = ``steps_per_s_b4096_f32 / baseline_steps_per_s``, ``ratio_compiled``, and
+``floor_share_b4096_f32`` = the share of the env's step time at batch 4096 float32 that the torchrl floor takes).
 
     python benchmarks/env_throughput.py            # full run (a few minutes, most of it compiling)
     python benchmarks/env_throughput.py --quick    # batch 64 and 4096, float32, fewer repeats
@@ -36,13 +43,17 @@ from collections.abc import Callable
 
 import numpy as np
 import torch
+from tensordict import TensorDictBase
+from torchrl.envs import Compose, EnvBase, Transform, TransformedEnv
 
 from areapo_torchrl.envs import PlantParams, make_training_env
-from areapo_torchrl.envs.double_pendulum import ACTUATED_JOINTS, advance, compiled_advance
+from areapo_torchrl.envs.double_pendulum import ACTUATED_JOINTS
 from areapo_torchrl.envs.dynamics import step
+from areapo_torchrl.transforms import P_TRUNC_ICRA2025
 
 DT = 0.01  # the training step
 DTYPES = {"f32": torch.float32, "f64": torch.float64}
+KEY_PREFIX = {"env": "", "kernel": "kernel_", "kernel-colmajor": "kernel_colmajor_", "torchrl-floor": "floor_"}
 
 
 def median_rate(run: Callable[[], float], repeats: int) -> float:
@@ -94,83 +105,38 @@ def numpy_baseline(plant: PlantParams, steps: int, repeats: int) -> float:
 
 
 # -------------------------------------------------------------------------------------------- kernel
-def kernel_rate(robot: str, plant: PlantParams, batch: int, dtype: torch.dtype, compiled: bool, repeats: int) -> float:
-    gen = torch.Generator().manual_seed(0)
-    state = torch.randn(batch, 4, generator=gen, dtype=dtype)
-    k = len(ACTUATED_JOINTS[robot])
-    action = torch.rand(batch, k, generator=gen, dtype=dtype) * 2 - 1
-    s = torch.zeros(k, 2, dtype=dtype)
-    for row, joint in enumerate(ACTUATED_JOINTS[robot]):
-        s[row, joint] = plant.torque_limit[joint]
-    fn = compiled_advance() if compiled else advance
-    for _ in range(3):
-        fn(state, action, s, plant, DT, "rk4")
-    calls = max(3, min(200, 400_000 // batch))
-
-    def run() -> float:
-        start = time.perf_counter()
-        for _ in range(calls):
-            fn(state, action, s, plant, DT, "rk4")
-        return batch * calls / (time.perf_counter() - start)
-
-    return median_rate(run, repeats)
-
-
-def proposed_soa_step(state: torch.Tensor, torque: torch.Tensor, p: PlantParams, dt: float) -> torch.Tensor:
-    """``dynamics.step`` (RK4, frictionless plants only) on unbound columns: ~25 elementwise ops per f(x)."""
-    if p.b != (0.0, 0.0) or p.cf != (0.0, 0.0):
-        raise ValueError("the prototype covers frictionless plants only")
-    (m1, m2), (l1, _), (r1, r2), (i1, i2) = p.m, p.l, p.r, p.I
-    a0, b0 = i1 + i2 + m2 * l1**2 + p.gr**2 * p.Ir + p.Ir, m2 * l1 * r2
-    c0, d0 = i2 - p.gr * p.Ir, i2 + p.gr**2 * p.Ir
-    g1, g2 = (m1 * r1 + m2 * l1) * p.g, m2 * p.g * r2
-    t1 = torque[..., 0].clamp(-p.torque_limit[0], p.torque_limit[0])
-    t2 = torque[..., 1].clamp(-p.torque_limit[1], p.torque_limit[1])
-
-    def f(q1, q2, w1, w2):
-        c2, h = torch.cos(q2), b0 * torch.sin(q2)
-        s12 = torch.sin(q1 + q2)
-        m11, m12 = a0 + 2 * b0 * c2, c0 + b0 * c2
-        u1 = t1 + h * w2 * (2 * w1 + w2) - g1 * torch.sin(q1) - g2 * s12
-        u2 = t2 - h * w1 * w1 - g2 * s12
-        det = m11 * d0 - m12 * m12
-        return (d0 * u1 - m12 * u2) / det, (m11 * u2 - m12 * u1) / det
-
-    q1, q2, w1, w2 = state.unbind(-1)
-    h = 0.5 * dt
-    a1, b1 = f(q1, q2, w1, w2)
-    w1b, w2b = w1 + h * a1, w2 + h * b1
-    a2, b2 = f(q1 + h * w1, q2 + h * w2, w1b, w2b)
-    w1c, w2c = w1 + h * a2, w2 + h * b2
-    a3, b3 = f(q1 + h * w1b, q2 + h * w2b, w1c, w2c)
-    w1d, w2d = w1 + dt * a3, w2 + dt * b3
-    a4, b4 = f(q1 + dt * w1c, q2 + dt * w2c, w1d, w2d)
-    s = dt / 6
-    return torch.stack(
-        (
-            q1 + s * (w1 + 2 * (w1b + w1c) + w1d),
-            q2 + s * (w2 + 2 * (w2b + w2c) + w2d),
-            w1 + s * (a1 + 2 * (a2 + a3) + a4),
-            w2 + s * (b1 + 2 * (b2 + b3) + b4),
-        ),
-        -1,
-    )
+@functools.cache
+def compiled_step() -> Callable[..., torch.Tensor]:
+    return torch.compile(step)
 
 
 @functools.cache
-def compiled_proposal():
-    return torch.compile(proposed_soa_step)
+def compiled_step_of_columns() -> Callable[..., torch.Tensor]:
+    """``dynamics.step`` compiled for column-major inputs [4, B], [2, B] (what ``compile_dynamics`` runs)."""
+    return torch.compile(lambda state_t, torque_t, plant, dt: step(state_t.T, torque_t.T, plant, dt))
 
 
-def proposal_rate(plant: PlantParams, batch: int, dtype: torch.dtype, compiled: bool, repeats: int) -> float:
+def kernel_rate(
+    plant: PlantParams, batch: int, dtype: torch.dtype, compiled: bool, repeats: int, column_major: bool = False
+) -> float:
+    """Steps/s of ``dynamics.step`` (torque clip + RK4) on a fixed batch of states and torques.
+
+    ``column_major``: compiled, fed with ``state.T.contiguous()`` / ``torque.T.contiguous()`` made in every call
+    (their cost included), as ``DoublePendulumEnv(compile_dynamics=True)`` does.
+    """
     gen = torch.Generator().manual_seed(0)
     state = torch.randn(batch, 4, generator=gen, dtype=dtype)
     torque = torch.rand(batch, 2, generator=gen, dtype=dtype) * 16 - 8
-    fn = compiled_proposal() if compiled else proposed_soa_step
-    reference = step(state.double(), torque.double(), plant, DT)
-    err = (fn(state, torque, plant, DT).double() - reference).abs().max().item()
-    if err > (1e-12 if dtype == torch.float64 else 1e-4):
-        raise AssertionError(f"the proposal differs from dynamics.step by {err}")
+    if column_major:
+        kernel = compiled_step_of_columns()
+
+        def fn(x: torch.Tensor, u: torch.Tensor, p: PlantParams, dt: float) -> torch.Tensor:
+            return kernel(x.T.contiguous(), u.T.contiguous(), p, dt)
+
+    else:
+        fn = compiled_step() if compiled else step
+    for _ in range(3):
+        fn(state, torque, plant, DT)
     calls = max(3, min(200, 400_000 // batch))
 
     def run() -> float:
@@ -183,8 +149,8 @@ def proposal_rate(plant: PlantParams, batch: int, dtype: torch.dtype, compiled: 
 
 
 # ----------------------------------------------------------------------------------------------- env
-def env_rate(robot: str, batch: int, dtype: torch.dtype, compiled: bool, repeats: int) -> float:
-    env = make_training_env(robot, batch, dtype=dtype, compile_dynamics=compiled, seed=0)
+def rollout_rate(env: EnvBase, batch: int, repeats: int) -> float:
+    """Steps/s of ``env.rollout(T, break_when_any_done=False)`` with random actions (after a warm-up)."""
     env.rollout(3, break_when_any_done=False)  # warm-up (and compilation)
     steps = max(3, min(100, 200_000 // batch))
 
@@ -196,12 +162,59 @@ def env_rate(robot: str, batch: int, dtype: torch.dtype, compiled: bool, repeats
     return median_rate(run, repeats)
 
 
+def env_rate(robot: str, batch: int, dtype: torch.dtype, compiled: bool, repeats: int) -> float:
+    env = make_training_env(robot, batch, dtype=dtype, compile_dynamics=compiled, seed=0)
+    return rollout_rate(env, batch, repeats)
+
+
+class NoOpEnv(EnvBase):
+    """Specs and keys of ``like``; a step returns fixed data with the done flags of a cycle of Bernoulli(p) draws."""
+
+    batch_locked = True
+
+    def __init__(self, like: EnvBase, p: float, cycle: int = 64):
+        super().__init__(batch_size=like.batch_size, device=like.device)
+        for name in ("full_observation_spec", "full_action_spec", "full_reward_spec", "full_done_spec"):
+            setattr(self, name, getattr(like, name).clone())
+        self.full_state_spec = like.full_state_spec.clone()
+        self._reset_data = like.reset().exclude("_reset")
+        self._next_data = like.rollout(1, break_when_any_done=False)[..., 0]["next"]
+        gen = torch.Generator().manual_seed(0)
+        self._dones = [torch.rand((*like.batch_size, 1), generator=gen) < p for _ in range(cycle)]
+        self._count = 0
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        done = self._dones[self._count % len(self._dones)]
+        self._count += 1
+        return self._next_data.copy().update({"done": done, "truncated": done})
+
+    def _reset(self, tensordict: TensorDictBase | None, **kwargs) -> TensorDictBase:
+        return self._reset_data.copy()
+
+    def _set_seed(self, seed: int | None) -> None:
+        pass
+
+
+class NoOpTransform(Transform):
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        return next_tensordict
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        return tensordict_reset
+
+
+def floor_rate(robot: str, batch: int, dtype: torch.dtype, repeats: int) -> float:
+    """Steps/s of the torchrl floor: a no-op env and as many no-op transforms as the training env has."""
+    like = make_training_env(robot, batch, dtype=dtype, seed=0)
+    transforms = Compose(*(NoOpTransform() for _ in like.transform))
+    return rollout_rate(TransformedEnv(NoOpEnv(like, P_TRUNC_ICRA2025), transforms), batch, repeats)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="batch 64 and 4096, float32 only, 3 repeats")
     parser.add_argument("--robot", default="acrobot", choices=sorted(ACTUATED_JOINTS))
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
-    parser.add_argument("--proposal", action="store_true", help="also time the column-wise RK4 prototype")
     parser.add_argument("--no-compile", action="store_true", help="skip the compiled variants")
     parser.add_argument("--repeats", type=int, default=None, help="repeats per figure (default 5; quick: 3)")
     args = parser.parse_args()
@@ -222,30 +235,36 @@ def main() -> None:
     base = numpy_baseline(plant, 300 if args.quick else 1000, repeats)
     results["baseline_steps_per_s"] = base
     print(f"{'baseline numpy RK4, 1 trajectory':<44} {base:>14,.0f} steps/s")
-    print(f"{'what':<14}{'batch':>7} {'dtype':>5} {'mode':>9} {'steps/s':>15} {'x baseline':>11}")
+    print(f"{'what':<16}{'batch':>7} {'dtype':>5} {'mode':>9} {'steps/s':>15} {'x baseline':>11}")
     for mode in modes:
         tag = "_compiled" if mode else ""
         for name, dtype in dtypes.items():
             for batch in batches:
                 measures = {
-                    "kernel": functools.partial(kernel_rate, args.robot, plant, batch, dtype, mode, repeats),
+                    "kernel": functools.partial(kernel_rate, plant, batch, dtype, mode, repeats),
                     "env": functools.partial(env_rate, args.robot, batch, dtype, mode, repeats),
                 }
-                if args.proposal:
-                    measures["soa-proposal"] = functools.partial(proposal_rate, plant, batch, dtype, mode, repeats)
+                if mode:
+                    measures["kernel-colmajor"] = functools.partial(
+                        kernel_rate, plant, batch, dtype, True, repeats, True
+                    )
+                else:
+                    measures["torchrl-floor"] = functools.partial(floor_rate, args.robot, batch, dtype, repeats)
                 for what, measure in measures.items():
-                    label = f"{what:<14}{batch:>7} {name:>5} {'compiled' if mode else 'eager':>9}"
+                    label = f"{what:<16}{batch:>7} {name:>5} {'compiled' if mode else 'eager':>9}"
                     try:
                         rate = measure()
                     except Exception as err:  # e.g. no C++ compiler for torch.compile
                         print(f"{label}   failed: {type(err).__name__}: {err}")
                         continue
-                    prefix = {"env": "", "kernel": "kernel_", "soa-proposal": "proposal_"}[what]
+                    prefix = KEY_PREFIX[what]
                     results[f"{prefix}steps_per_s_b{batch}_{name}{tag}"] = rate
                     print(f"{label} {rate:>15,.0f} {rate / base:>10,.0f}x", flush=True)
     for tag in ("", "_compiled"):
         if f"steps_per_s_b4096_f32{tag}" in results:
             results[f"ratio{tag}"] = results[f"steps_per_s_b4096_f32{tag}"] / base
+    if "floor_steps_per_s_b4096_f32" in results and "steps_per_s_b4096_f32" in results:
+        results["floor_share_b4096_f32"] = results["steps_per_s_b4096_f32"] / results["floor_steps_per_s_b4096_f32"]
     results["threads"] = torch.get_num_threads()
     results["repeats"] = repeats
     print(json.dumps(results))

@@ -155,6 +155,24 @@ def test_partial_reset_changes_only_the_flagged_rows():
     assert not torch.equal(after[0], before[0]) and not torch.equal(after[2], before[2])
 
 
+def test_partial_reset_observations_of_the_reset_rows_only():
+    # the observation transforms compute the reset rows only; the others must keep their running values
+    env = make_training_env("acrobot", (2, 3), seed=1, dtype=torch.float64)
+    norm = observation_normalizer(env)
+    td = env.rollout(3, zero_policy, break_when_any_done=False)[..., -1]["next"].exclude("reward")
+    before, count = td.clone(), float(norm.count)
+    reset = torch.tensor([[True, False, False], [False, False, True]]).unsqueeze(-1)
+    after = env.reset(td.set("_reset", reset))
+    keep = ~reset.squeeze(-1)
+    for key in ("state", "observation", "applied_torque", "is_init"):
+        assert torch.equal(after[key][keep], before[key][keep]), key
+    expected = normalize_observation(
+        encode_observation(after["state"], "realaigym", 30.0), norm.mean, norm.var, 1e-8, 10.0
+    )
+    assert torch.equal(after["observation"][~keep], expected[~keep])
+    assert float(norm.count) == count + 2 and after["is_init"][~keep].all()
+
+
 # --------------------------------------------------------------------------------------- seeding
 def _run(env: TransformedEnv, steps: int = 300) -> TensorDict:
     return env.rollout(steps, sine_policy, break_when_any_done=False)
@@ -328,6 +346,15 @@ def test_non_finite_state_is_reported_with_its_batch_indices():
     quiet = DoublePendulumEnv("acrobot", batch_size=(2, 3), dtype=torch.float64, check_finite=False)
     out = quiet.step(td.set("action", torch.zeros(2, 3, 1, dtype=torch.float64)))
     assert not torch.isfinite(out["next", "state"][1, 2]).all() and torch.isfinite(out["next", "state"][0]).all()
+
+
+def test_finite_states_whose_sum_overflows_are_not_reported():
+    # the step's finiteness screen is isfinite(sum of the new state); a false alarm must go unreported
+    env = DoublePendulumEnv("acrobot", batch_size=(2,), dt=0.01)
+    state = torch.tensor([[2e38, 0.0, 0.0, 0.0], [2e38, 0.0, 0.0, 0.0]])  # finite rows, float32 sum overflows
+    td = env.reset(TensorDict(state=state, batch_size=[2]), set_state=True)
+    out = env.step(td.set("action", torch.zeros(2, 1)))["next", "state"]
+    assert torch.isfinite(out).all() and not torch.isfinite(out.sum())
 
 
 def test_set_state_rejects_non_finite_or_missing_states():

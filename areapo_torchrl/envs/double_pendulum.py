@@ -88,18 +88,52 @@ def advance(
     dt: float,
     integrator: str,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """One env step, pure: ``τ = clip(a·S)``, ``x' = step(x, τ)``; returns (τ, x', all finite)."""
+    """One env step, pure: ``τ = clip(a·S)``, ``x' = step(x, τ)``; returns (τ, x', ``isfinite(Σ x')``).
+
+    The flag is a cheap screen (one reduction, ~5x faster than ``isfinite(x').all()`` on CPU): it is True when
+    every entry is finite, unless the finite entries sum to an overflow; False always needs an exact check.
+    """
     torque = action_to_joint_torque(action.to(state.dtype), action_to_torque, plant)
     next_state = step(state, torque, plant, dt, integrator)
-    return torque, next_state, torch.isfinite(next_state).all()
+    return torque, next_state, torch.isfinite(next_state.sum())
+
+
+def _advance_columns(
+    state_columns: torch.Tensor,
+    action_columns: torch.Tensor,
+    action_to_torque: torch.Tensor,
+    plant: PlantParams,
+    dt: float,
+    integrator: str,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """:func:`advance` of the state and action given column-major, ``[4, ...]`` and ``[k, ...]``."""
+    return advance(state_columns.movedim(0, -1), action_columns.movedim(0, -1), action_to_torque, plant, dt, integrator)
 
 
 @functools.cache
-def compiled_advance() -> Callable[..., tuple[torch.Tensor, torch.Tensor, torch.Tensor]]:
-    """:func:`advance` under ``torch.compile`` (created once, shared by every env)."""
+def _compiled_advance_columns() -> Callable[..., tuple[torch.Tensor, torch.Tensor, torch.Tensor]]:
     # one compiled function for all envs; dynamo specialises it per plant, dt, integrator and dtype (and, after
     # the second batch shape it sees, compiles a shape-generic kernel)
-    return torch.compile(advance)
+    return torch.compile(_advance_columns)
+
+
+def compiled_advance(
+    state: torch.Tensor,
+    action: torch.Tensor,
+    action_to_torque: torch.Tensor,
+    plant: PlantParams,
+    dt: float,
+    integrator: str,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """:func:`advance` as one ``torch.compile``-d kernel (same maths; fused, so not bit-identical to eager).
+
+    The kernel reads the state and action column-major (one contiguous copy each, made here): inductor's CPU
+    code vectorises only contiguous loads, and reading the interleaved ``[..., 4]`` rows makes the kernel
+    2-3x slower at batch >= 4096 (measured with ``benchmarks/env_throughput.py``). Outputs are ``[..., 2]``,
+    ``[..., 4]`` as from :func:`advance`.
+    """
+    columns = (state.movedim(-1, 0).contiguous(), action.movedim(-1, 0).contiguous())
+    return _compiled_advance_columns()(*columns, action_to_torque, plant, dt, integrator)
 
 
 def _check_choice(name: str, value: object, allowed: Sequence[str]) -> None:
@@ -261,9 +295,11 @@ class DoublePendulumEnv(EnvBase):
         if x.shape != (*self.batch_size, size):
             raise ValueError(f"{name} must have shape {(*self.batch_size, size)}, got {tuple(x.shape)}")
 
-    def _raise_non_finite(self, next_state: torch.Tensor, state: torch.Tensor, torque: torch.Tensor) -> None:
+    def _raise_if_non_finite(self, next_state: torch.Tensor, state: torch.Tensor, torque: torch.Tensor) -> None:
         bad = ~torch.isfinite(next_state).all(-1)
         idx = [tuple(int(i) for i in row) for row in torch.nonzero(bad)]
+        if not idx:  # the screen of `advance` fired on an overflowing sum of finite entries
+            return
         first = idx[0]
         raise NonFiniteStateError(
             f"non-finite state after a step at batch indices {idx[:10]}{' ...' if len(idx) > 10 else ''} "
@@ -277,10 +313,10 @@ class DoublePendulumEnv(EnvBase):
         action = tensordict.get("action")
         self._check_input("state", state, 4)
         self._check_input("action", action, self.action_dim)
-        run = compiled_advance() if self.compile_dynamics else advance
+        run = compiled_advance if self.compile_dynamics else advance
         torque, next_state, finite = run(state, action, self.action_to_torque, self.plant, self.dt, self.integrator)
         if self.check_finite and not bool(finite):
-            self._raise_non_finite(next_state, state, torque)
+            self._raise_if_non_finite(next_state, state, torque)
         flag = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
         return TensorDict(
             {

@@ -1,12 +1,14 @@
-"""Helpers shared by the package's transforms: argument checks and the random stream of a transform."""
+"""Helpers shared by the package's transforms: argument checks, the random stream of a transform, and the rows
+that a partial reset touches."""
 
 from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import torch
+from tensordict import TensorDictBase
 from torchrl.envs import EnvBase, Transform
 
 
@@ -75,3 +77,33 @@ class RandomTransformMixin:
                 "pass a generator on the env's device"
             )
         return gen
+
+
+def partial_reset_rows(tensordict: TensorDictBase | None) -> torch.Tensor | None:
+    """Flat batch indices of the rows a partial reset touches (``"_reset"`` in ``tensordict``), or None when every
+    row is reset (no ``"_reset"`` entry, or all of it True)."""
+    reset = None if tensordict is None else tensordict.get("_reset", None)
+    if reset is None:
+        return None
+    n = tensordict.batch_size.numel()
+    rows = reset.reshape(n, -1).any(-1).nonzero().squeeze(1)
+    return None if rows.numel() == n else rows
+
+
+def apply_to_rows(
+    fn: Callable[[torch.Tensor], torch.Tensor], x: torch.Tensor, rows: torch.Tensor | None
+) -> torch.Tensor:
+    """``fn(x)`` for a row-wise ``fn`` computed on the given flat batch ``rows`` of ``x`` [..., D] only (all rows
+    when None).
+
+    The other rows of the result are 0: placeholders. At a partial reset torchrl keeps only the reset rows of
+    the reset tensordict (it merges them into the running data with ``where``), so a reset transform need not
+    encode the states it draws for the other rows; at batch 4096 about 20 rows are reset per step.
+    """
+    if rows is None:
+        return fn(x)
+    flat = x.reshape(-1, x.shape[-1])
+    part = fn(flat.index_select(0, rows))
+    out = part.new_zeros((flat.shape[0], part.shape[-1]))
+    out.index_copy_(0, rows, part)
+    return out.reshape(*x.shape[:-1], part.shape[-1])

@@ -8,6 +8,7 @@ from tensordict.utils import NestedKey
 from torchrl.data import Composite, Unbounded
 from torchrl.envs import Transform
 
+from areapo_torchrl.transforms._common import apply_to_rows, partial_reset_rows
 from areapo_torchrl.transforms.functional import ENCODINGS, encode_angles, observation_dim
 
 __all__ = ["AngleEncoding"]
@@ -22,7 +23,8 @@ class AngleEncoding(Transform):
     The velocities stay raw (the last two entries); :class:`VelocityNormalization` scales them, so that the
     pair equals :func:`~areapo_torchrl.transforms.functional.encode_observation`.
 
-    The input key is read, never overwritten (the stateless env reads ``"state"`` back).
+    The input key is read, never overwritten (the stateless env reads ``"state"`` back). At a partial reset only
+    the reset rows are encoded (torchrl keeps only those rows of the reset data).
     """
 
     def __init__(self, encoding: str = "realaigym", in_key: NestedKey = "state", out_key: NestedKey = "observation"):
@@ -41,10 +43,15 @@ class AngleEncoding(Transform):
     def _apply_transform(self, state: torch.Tensor) -> torch.Tensor:
         if state.shape[-1:] != (4,):
             raise ValueError(f"{self.in_keys[0]!r} must have shape [..., 4] (q1, q2, q̇1, q̇2), got {tuple(state.shape)}")
-        return torch.cat((encode_angles(state[..., :2], self.encoding), state[..., 2:]), -1)
+        # contiguous: torch.remainder on the strided view state[..., :2] is ~4x slower on CPU (same result)
+        return torch.cat((encode_angles(state[..., :2].contiguous(), self.encoding), state[..., 2:]), -1)
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
-        return self._call(tensordict_reset)
+        # a partial reset encodes the reset rows only (see apply_to_rows)
+        state = tensordict_reset.get(self.in_keys[0])
+        obs = apply_to_rows(self._apply_transform, state, partial_reset_rows(tensordict))
+        tensordict_reset.set(self.out_keys[0], obs)
+        return tensordict_reset
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         src = observation_spec[self.in_keys[0]]

@@ -11,6 +11,7 @@ from tensordict.utils import NestedKey
 from torchrl.data import Composite
 from torchrl.envs import Transform
 
+from areapo_torchrl.transforms._common import apply_to_rows, partial_reset_rows
 from areapo_torchrl.transforms.functional import normalize_observation, update_running_moments
 
 __all__ = ["RunningObservationNorm"]
@@ -84,15 +85,19 @@ class RunningObservationNorm(Transform):
     def normalize(self, obs: torch.Tensor) -> torch.Tensor:
         """The normalised observation (computed in float64, returned in ``obs``'s dtype); no update."""
         self._check_obs(obs)
-        # eps and clip stay tensors: no host sync, no graph break under torch.compile
-        return normalize_observation(obs, self.mean, self.var, self.eps, self.clip).to(obs.dtype)
+        eps, clip = self._eps_clip()
+        return normalize_observation(obs, self.mean, self.var, eps, clip).to(obs.dtype)
 
     def update(self, obs: torch.Tensor, mask: torch.Tensor | None = None) -> None:
         """Add the rows of ``obs`` [..., D] (where ``mask`` is True, if given) to the moments."""
         self._check_obs(obs)
+        self._update_rows(obs, None if mask is None else mask.reshape(-1).nonzero().squeeze(1))
+
+    def _update_rows(self, obs: torch.Tensor, rows: torch.Tensor | None) -> None:
+        """Add the flat batch ``rows`` of ``obs`` (all when None) to the moments."""
         flat = obs.reshape(-1, self.dim)
-        if mask is not None:
-            flat = flat[mask.reshape(-1)]
+        if rows is not None:
+            flat = flat.index_select(0, rows)  # == flat[mask], ~2x faster than boolean indexing on CPU
         mean, var, count = update_running_moments(self.mean, self.var, self.count, flat)
         self.mean.copy_(mean)
         self.var.copy_(var)
@@ -127,30 +132,43 @@ class RunningObservationNorm(Transform):
                 getattr(self, name).fill_(_positive(name, value, allow_zero=name == "eps"))
         return self
 
+    def _eps_clip(self) -> tuple[float, float] | tuple[torch.Tensor, torch.Tensor]:
+        """(ε, clip) as numbers on CPU (clamp with tensor bounds is ~4x slower there, and reading a CPU scalar
+        costs nothing); as tensors elsewhere and under torch.compile (no host sync, no graph break). Same values."""
+        if self.eps.device.type == "cpu" and not torch.compiler.is_compiling():
+            return float(self.eps), float(self.clip)
+        return self.eps, self.clip
+
     # -------------------------------------------------------------------------------- torchrl hooks
     def _check_obs(self, obs: torch.Tensor) -> None:
         if obs.ndim == 0 or obs.shape[-1] != self.dim:
             raise ValueError(f"{self.in_keys[0]!r} must have shape [..., {self.dim}], got {tuple(obs.shape)}")
 
-    def _normalize_in(self, tensordict: TensorDictBase, mask: torch.Tensor | None, update: bool) -> TensorDictBase:
-        key = self.in_keys[0]
-        obs = tensordict.get(key)
-        if update and not self.frozen:
-            self.update(obs, mask)
-        tensordict.set(key, self.normalize(obs))
-        return tensordict
-
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
-        done = next_tensordict.get(self.done_key, None)
-        return self._normalize_in(next_tensordict, None if done is None else ~done, update=True)
+        key = self.in_keys[0]
+        obs = next_tensordict.get(key)
+        self._check_obs(obs)
+        if not self.frozen:
+            done = next_tensordict.get(self.done_key, None)
+            self._update_rows(obs, None if done is None else (~done).reshape(-1).nonzero().squeeze(1))
+        next_tensordict.set(key, self.normalize(obs))
+        return next_tensordict
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
-        reset = tensordict.get("_reset", None) if tensordict is not None else None
-        return self._normalize_in(tensordict_reset, reset, update=True)
+        # a partial reset adds and normalises the reset rows only (torchrl keeps only those; see apply_to_rows)
+        key = self.in_keys[0]
+        obs = tensordict_reset.get(key)
+        self._check_obs(obs)
+        rows = partial_reset_rows(tensordict)
+        if not self.frozen:
+            self._update_rows(obs, rows)
+        tensordict_reset.set(key, apply_to_rows(self.normalize, obs, rows))
+        return tensordict_reset
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         """Normalise ``key`` of a tensordict outside an env (e.g. replayed data), without updating."""
-        return self._normalize_in(tensordict, None, update=False)
+        key = self.in_keys[0]
+        return tensordict.set(key, self.normalize(tensordict.get(key)))
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         spec = observation_spec[self.in_keys[0]]

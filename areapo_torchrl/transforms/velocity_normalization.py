@@ -9,6 +9,7 @@ from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 from torchrl.envs import Transform
 
+from areapo_torchrl.transforms._common import apply_to_rows, partial_reset_rows
 from areapo_torchrl.transforms.functional import normalize_velocity
 
 __all__ = ["MAX_VELOCITY_V2", "MAX_VELOCITY_V3", "VelocityNormalization"]
@@ -40,7 +41,11 @@ class VelocityNormalization(Transform):
         return torch.cat((obs[..., :-2], normalize_velocity(obs[..., -2:], self.max_velocity)), -1)
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
-        return self._call(tensordict_reset)
+        # a partial reset scales the reset rows only (see apply_to_rows)
+        key = self.in_keys[0]
+        obs = apply_to_rows(self._apply_transform, tensordict_reset.get(key), partial_reset_rows(tensordict))
+        tensordict_reset.set(key, obs)
+        return tensordict_reset
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(max_velocity={self.max_velocity}, key={self.in_keys[0]!r})"
