@@ -29,11 +29,12 @@ from typing import Any
 import numpy as np
 import torch
 
+from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS as ROBOTS
+
 CHECKPOINT_FORMAT_VERSION = 1
 POLICY_BUNDLE_FORMAT_VERSION = 1
 CHECKPOINT_KIND = "areapo_torchrl.training_checkpoint"
 
-ROBOTS = ("acrobot", "pendubot")
 POLICY_BUNDLE_KEYS = (
     "format_version",
     "robot",

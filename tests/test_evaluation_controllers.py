@@ -157,7 +157,7 @@ def test_bad_specs_name_the_problem():
         load_controller("zero", "cartpole")
     with pytest.raises(TypeError, match="controller spec must be"):
         load_controller(3, "acrobot")
-    with pytest.raises(ValueError, match="lacks the keys"):
+    with pytest.raises(ValueError, match=r"missing keys \[.format_version."):
         load_controller({"robot": "acrobot"}, "acrobot")
     assert isinstance(load_controller("zero", "acrobot"), ZeroController)
     assert load_controller("zero", "pendubot")(torch.ones(3, 4, dtype=torch.float64)).abs().max() == 0

@@ -30,6 +30,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from areapo_torchrl.envs.dynamics import INTEGRATORS, PlantParams, clip_torque, step
+from areapo_torchrl.robots import ACTUATED_JOINTS, ROBOTS
 
 __all__ = [
     "ACTION_MODES",
@@ -43,9 +44,6 @@ __all__ = [
     "resolve_plant",
 ]
 
-#: Robots and the joints they actuate (0 = shoulder, 1 = elbow).
-ACTUATED_JOINTS: dict[str, tuple[int, ...]] = {"acrobot": (1,), "pendubot": (0,), "double_pendulum": (0, 1)}
-ROBOTS: tuple[str, ...] = tuple(ACTUATED_JOINTS)
 #: ``"normalized"``: action a ∈ [−1, 1] on the actuated joint(s), τ = limit·a. ``"joint_torque"``: action is
 #: the full 2-joint torque in N m (what the evaluation protocol's reset controller applies to both joints).
 ACTION_MODES: tuple[str, ...] = ("normalized", "joint_torque")

@@ -20,13 +20,14 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from areapo_torchrl.checkpoint import make_policy_bundle, validate_policy_bundle
 from areapo_torchrl.envs.dynamics import PlantParams
 from areapo_torchrl.modules.networks import PolicyNetwork
+from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS, actuated_joint
 from areapo_torchrl.transforms.functional import ENCODINGS, encode_observation, normalize_observation, observation_dim
 
 __all__ = [
     "ACTUATED_JOINT",
-    "BUNDLE_FORMAT_VERSION",
     "PRETRAINED_DIR",
     "ROBOTS",
     "PolicyController",
@@ -36,21 +37,10 @@ __all__ = [
     "load_controller",
 ]
 
-ROBOTS: tuple[str, ...] = ("acrobot", "pendubot")
+ROBOTS: tuple[str, ...] = AI_OLYMPICS_ROBOTS
 #: index of the actuated joint: the acrobot drives the elbow (joint 2), the pendubot the shoulder (joint 1)
-ACTUATED_JOINT: dict[str, int] = {"acrobot": 1, "pendubot": 0}
-BUNDLE_FORMAT_VERSION = 1
+ACTUATED_JOINT: dict[str, int] = {robot: actuated_joint(robot) for robot in ROBOTS}
 PRETRAINED_DIR = Path(__file__).resolve().parents[1] / "pretrained"
-_BUNDLE_KEYS = (
-    "format_version",
-    "robot",
-    "encoding",
-    "max_velocity",
-    "max_torque",
-    "network",
-    "state_dict",
-    "obs_norm",
-)
 # released npz key prefix -> PolicyNetwork submodule
 _RELEASED_KEYS = {"actor.0.": "trunk.0.", "actor.2.": "trunk.2.", "actor.mean.": "mean.", "actor.std.": "std."}
 
@@ -212,16 +202,7 @@ class PolicyController(nn.Module):
     @classmethod
     def from_bundle(cls, bundle: Mapping[str, Any]) -> PolicyController:
         """From a policy bundle (:mod:`areapo_torchrl.checkpoint`)."""
-        if not isinstance(bundle, Mapping):
-            raise TypeError(f"a policy bundle must be a dict, got {type(bundle).__name__}")
-        missing = [k for k in _BUNDLE_KEYS if k not in bundle]
-        if missing:
-            raise ValueError(f"policy bundle lacks the keys {missing}; a bundle has {list(_BUNDLE_KEYS)}")
-        if bundle["format_version"] != BUNDLE_FORMAT_VERSION:
-            raise ValueError(
-                f"unsupported policy bundle format_version {bundle['format_version']!r}; "
-                f"this version reads {BUNDLE_FORMAT_VERSION}"
-            )
+        bundle = validate_policy_bundle(bundle)
         network = PolicyNetwork(**bundle["network"])
         network.load_state_dict({k: torch.as_tensor(v) for k, v in bundle["state_dict"].items()})
         return cls(
@@ -244,16 +225,14 @@ class PolicyController(nn.Module):
                 "eps": self.obs_eps,
                 "clip": self.obs_clip,
             }
-        return {
-            "format_version": BUNDLE_FORMAT_VERSION,
-            "robot": self.robot,
-            "encoding": self.encoding,
-            "max_velocity": self.max_velocity,
-            "max_torque": self.max_torque,
-            "network": self.network.config(),
-            "state_dict": {k: v.detach().cpu().clone() for k, v in self.network.state_dict().items()},
-            "obs_norm": obs_norm,
-        }
+        return make_policy_bundle(
+            self.network,
+            robot=self.robot,
+            encoding=self.encoding,
+            max_velocity=self.max_velocity,
+            max_torque=self.max_torque,
+            obs_norm=obs_norm,
+        )
 
     @classmethod
     def from_released(cls, path: str | Path, robot: str) -> PolicyController:

@@ -15,9 +15,9 @@ import torch
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from areapo_torchrl.envs.dynamics import INTEGRATORS
+from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS as ROBOTS
 from areapo_torchrl.transforms.functional import ENCODINGS
 
-ROBOTS = ("acrobot", "pendubot")
 ACTIVATIONS = ("relu", "tanh", "elu", "silu", "leaky_relu")
 LOG_PROB_MODES = ("sb3", "torchrl")
 COLLECTORS = ("single", "multi_sync")
