@@ -315,19 +315,9 @@ class DoublePendulumEnv(EnvBase):
         torque, next_state, finite = run(state, action, self.action_to_torque, self.plant, self.dt, self.integrator)
         if self.check_finite and not bool(finite):
             self._raise_if_non_finite(next_state, state, torque)
-        flag = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
-        return TensorDict(
-            {
-                "state": next_state,
-                "applied_torque": torque,
-                "reward": torch.zeros((*self.batch_size, 1), dtype=self.dtype, device=self.device),
-                "done": flag,
-                "terminated": flag.clone(),
-                "truncated": flag.clone(),
-            },
-            batch_size=self.batch_size,
-            device=self.device,
-        )
+        out = self._output(next_state, torque)
+        out.set("reward", torch.zeros((*self.batch_size, 1), dtype=self.dtype, device=self.device))
+        return out
 
     def _reset(self, tensordict: TensorDictBase | None, set_state: bool = False, **kwargs) -> TensorDictBase:
         if kwargs:
@@ -343,11 +333,15 @@ class DoublePendulumEnv(EnvBase):
             state = state.clone()
         else:
             state = self.initial_state.expand(shape).clone()
+        return self._output(state, torch.zeros((*self.batch_size, 2), dtype=self.dtype, device=self.device))
+
+    def _output(self, state: torch.Tensor, applied_torque: torch.Tensor) -> TensorDict:
+        """The env's output entries: the state, the applied torque, and all done flags False (continuing task)."""
         flag = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
         return TensorDict(
             {
                 "state": state,
-                "applied_torque": torch.zeros((*self.batch_size, 2), dtype=self.dtype, device=self.device),
+                "applied_torque": applied_torque,
                 "done": flag,
                 "terminated": flag.clone(),
                 "truncated": flag.clone(),
