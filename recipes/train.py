@@ -9,7 +9,8 @@
 One iteration (areapo.md §5): collect num_envs × rollout_steps frames with the sampling policy → AREntropyGAE
 advantages with the current gains, then one gain update → `epochs` passes of minibatches drawn without
 replacement → AREAPOLoss → Adam with a global grad-norm clip. Every `eval.interval_frames` the deterministic
-policy is evaluated (RealAI score, ICRA 2025 protocol) and the best one is kept as checkpoints/best.pt.
+policy is evaluated (RealAI score, ICRA 2025 protocol), logged as a row of evaluations.csv, and the best one is
+kept as checkpoints/best.pt.
 """
 
 from __future__ import annotations
@@ -38,8 +39,9 @@ from areapo_torchrl.training.builders import (
 )
 from areapo_torchrl.training.config_validation import validate_config
 from areapo_torchrl.training.evaluation import make_evaluator
+from areapo_torchrl.training.evaluation_log import EVALUATIONS_CSV, EvaluationLog
 from areapo_torchrl.training.metrics import MinibatchMeans, iteration_metrics
-from areapo_torchrl.training.runtime import FrameSchedule, configure_torch, resolve_run_dir, seed_everything
+from areapo_torchrl.training.runtime import FrameSchedule, RunClock, configure_torch, resolve_run_dir, seed_everything
 from areapo_torchrl.training.state import (
     RunCounters,
     TrainingParts,
@@ -97,10 +99,12 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
     parts = TrainingParts(env, actor, critic, estimator, optimizer, buffer, collector)
     counters = RunCounters() if checkpoint is None else restore_training_state(checkpoint, parts)
     if checkpoint is not None:
-        log.info("resumed %s at %d frames", cfg.resume, counters.frames)
+        log.info("resumed %s at %d frames (%.0f s)", cfg.resume, counters.frames, counters.wall_time_s)
+    clock = RunClock(counters.wall_time_s)  # the run's wall-clock seconds; a resumed run continues its checkpoint's
 
     # ---- around the loop: evaluation, logging, checkpoints, progress bar
     evaluator = make_evaluator(cfg)
+    evaluation_log = EvaluationLog(run_dir / EVALUATIONS_CSV)
     logger = make_logger(cfg, run_dir)
     checkpoint_dir = run_dir / cfg.checkpoint.dir
     eval_schedule = FrameSchedule(int(cfg.eval.interval_frames))
@@ -117,6 +121,7 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
 
     def write_checkpoint(name: str) -> Path:
         pull_worker_statistics(collector, env)
+        counters.wall_time_s = clock.seconds()
         return save_checkpoint(training_state(cfg, counters, parts), checkpoint_dir / name)
 
     try:
@@ -171,6 +176,9 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
                     counters.frames,
                     scores["score"],
                     counters.best_score,
+                )
+                evaluation_log.write(
+                    frames=counters.frames, iteration=counters.iteration, wall_time_s=clock.seconds(), scores=scores
                 )
             if checkpoint_schedule.due(frames_before, counters.frames) or is_last:
                 result.last_checkpoint = write_checkpoint("last.pt")

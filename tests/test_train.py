@@ -1,5 +1,6 @@
 """The training recipe: configs (Table I defaults, presets, validation), an end-to-end smoke run (CLI, offline
-wandb, checkpoints that evaluate), resume equivalence, determinism, multi-process collection, learning."""
+wandb, checkpoints that evaluate), resume equivalence, determinism, the evaluation log, multi-process collection,
+learning."""
 
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ from omegaconf import OmegaConf
 from areapo_torchrl.checkpoint import CheckpointError, load_checkpoint
 from areapo_torchrl.modules.networks import PolicyNetwork
 from areapo_torchrl.training.config_validation import ConfigError, validate_config
+from areapo_torchrl.training.evaluation_log import EVALUATIONS_CSV, read_evaluation_log
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 CONFIG_DIR = PROJECT_ROOT / "configs"
@@ -232,6 +234,26 @@ def test_csv_logger_writes_one_file_per_metric(tiny_runs):
     assert "gain_step_size" in next((full.run_dir / "csv" / "texts").rglob("*")).read_text()
 
 
+def _csv_header(run_dir: Path) -> list[str]:
+    return (run_dir / EVALUATIONS_CSV).read_text().splitlines()[0].split(",")
+
+
+def test_evaluations_csv_has_a_row_per_evaluation(tiny_runs):
+    full, half, resumed = tiny_runs
+    assert _csv_header(full.run_dir) == ["frames", "iteration", "wall_time_s", "score", "mean_reward"]
+    rows = read_evaluation_log(full.run_dir)
+    evaluations = [h for h in full.history if "eval/score" in h]
+    assert [r["frames"] for r in rows] == [h["train/frames"] for h in evaluations] == [512, 1024]
+    assert [r["iteration"] for r in rows] == [2, 4]
+    assert [r["score"] for r in rows] == [h["eval/score"] for h in evaluations]  # exact: floats round-trip
+    assert [r["mean_reward"] for r in rows] == [h["eval/mean_reward"] for h in evaluations]
+    assert 0 < rows[0]["wall_time_s"] < rows[1]["wall_time_s"]
+    # a resumed run logs into its own run dir, its wall time continuing from the checkpoint's
+    resumed_rows = read_evaluation_log(resumed.run_dir)
+    assert [r["frames"] for r in resumed_rows] == [1024]
+    assert resumed_rows[0]["wall_time_s"] > _state(half.last_checkpoint)["wall_time_s"] > 0
+
+
 def test_same_seed_gives_the_same_run_and_another_seed_does_not(recipe, tiny_runs, tmp_path):
     full = tiny_runs[0]
     again = recipe.train(compose_config(TINY), run_dir=tmp_path / "again")
@@ -320,6 +342,8 @@ def test_smoke_experiment_runs_from_the_command_line(tmp_path):
     ):  # the last one: the logged config
         assert metric.encode() in record, metric
     assert (run_dir / ".hydra" / "config.yaml").is_file()
+    assert _csv_header(run_dir) == ["frames", "iteration", "wall_time_s", "score", "uptime", "n_swingups"]
+    assert [r["frames"] for r in read_evaluation_log(run_dir)] == [1024, 2048]
     for name in ("last.pt", "best.pt"):
         state = load_checkpoint(run_dir / "checkpoints" / name)
         assert state["frames"] == 2048 or name == "best.pt"

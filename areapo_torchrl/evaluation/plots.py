@@ -3,21 +3,32 @@
 * :func:`plot_timeseries`: the report's time-series figure of one trial: q, q̇ and τ over time, reference lines at
   ±π and 0 (angles), 0 (velocities), 0 and ±τ_limit (torques), the reset windows shaded.
 * :func:`plot_scores`: the score of every trial (labelled by seed) and the mean.
+* :func:`plot_learning_curve`: evaluation score vs frames of training runs (their ``evaluations.csv``), with
+  optional reference lines.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+import os
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import EngFormatter
 
-__all__ = ["plot_scores", "plot_timeseries", "reset_windows"]
+from areapo_torchrl.training.evaluation_log import read_evaluation_log
+
+__all__ = ["CurveSource", "plot_learning_curve", "plot_scores", "plot_timeseries", "reset_windows"]
 
 JOINT_COLORS = ("tab:blue", "tab:orange")
 RESET_COLOR = "tab:red"
+REFERENCE_COLORS = ("0.2", "0.5", "tab:red", "tab:purple")
+
+#: a learning curve: an evaluation log (csv, or a run dir holding ``evaluations.csv``) or its rows
+CurveSource = str | os.PathLike | Sequence[Mapping[str, float]]
 
 
 def reset_windows(t: np.ndarray, reset_mode: np.ndarray) -> list[tuple[float, float]]:
@@ -99,5 +110,66 @@ def plot_scores(
     if title:
         ax.set_title(title)
     path = Path(path)
+    figure.savefig(path, dpi=110)
+    return path
+
+
+def _learning_curve(label: str, source: CurveSource) -> tuple[np.ndarray, np.ndarray]:
+    """``(frames, score)`` of one curve; ValueError naming the curve for rows without ``frames`` / ``score``."""
+    rows = read_evaluation_log(source) if isinstance(source, str | os.PathLike) else list(source)
+    if not rows:
+        raise ValueError(f"learning curve {label!r} has no evaluations")
+    for index, row in enumerate(rows):
+        missing = [name for name in ("frames", "score") if name not in row]
+        if missing:
+            raise ValueError(f"learning curve {label!r}: row {index} lacks {missing}; it has {sorted(row)}")
+    frames, score = (np.array([float(row[name]) for row in rows]) for name in ("frames", "score"))
+    return frames, score
+
+
+def _reference_value(name: str, value: float) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = math.nan
+    if not math.isfinite(number):
+        raise ValueError(f"reference line {name!r} must be a finite number, got {value!r}")
+    return number
+
+
+def plot_learning_curve(
+    curves: Mapping[str, CurveSource],
+    output: str | Path,
+    *,
+    title: str | None = None,
+    reference_lines: Mapping[str, float] | None = None,
+) -> Path:
+    """Save evaluation score vs frames, one line per ``{label: source}`` with a marker at every evaluation, and a
+    dashed horizontal line per ``reference_lines`` entry (e.g. ``{"released v3": 0.763}``), to ``output``.
+
+    A source is an evaluation log (see :mod:`areapo_torchrl.training.evaluation_log`: the csv or a run dir) or
+    its rows (mappings with ``frames`` and ``score``). Raises ``FileNotFoundError`` for a missing log and
+    ValueError for a log or rows without ``frames`` / ``score``, no curves, or a non-finite reference value.
+    Returns the path.
+    """
+    if not curves:
+        raise ValueError("plot_learning_curve needs at least one curve, got none")
+    references = {name: _reference_value(name, value) for name, value in (reference_lines or {}).items()}
+    lines = {label: _learning_curve(label, source) for label, source in curves.items()}
+    figure, (ax,) = _new_figure(7.0, 4.0)
+    for label, (frames, score) in lines.items():
+        ax.plot(frames, score, marker="o", ms=3.5, lw=1.2, label=label)
+    for index, (name, value) in enumerate(references.items()):
+        color = REFERENCE_COLORS[index % len(REFERENCE_COLORS)]
+        ax.axhline(value, color=color, lw=1.0, ls="--", label=f"{name} ({value:.3f})")
+    ax.xaxis.set_major_formatter(EngFormatter())
+    ax.set_xlim(left=0)
+    ax.set_xlabel("frames")
+    ax.set_ylabel("evaluation score (RealAI: uptime / duration)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    if title:
+        ax.set_title(title)
+    path = Path(output)
     figure.savefig(path, dpi=110)
     return path

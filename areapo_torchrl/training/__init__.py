@@ -2,8 +2,8 @@
 
 ``config_validation`` (``validate_config``), ``builders`` (env, actor/critic, estimator, loss, optimiser,
 collector, replay buffer, logger from the config), ``state`` (what a checkpoint holds; resume),
-``evaluation`` (periodic evaluation), ``metrics`` (per-iteration metrics), ``runtime`` (seeding, threads,
-run dir, frame schedules).
+``evaluation`` (periodic evaluation), ``evaluation_log`` (the run's ``evaluations.csv``), ``metrics``
+(per-iteration metrics), ``runtime`` (seeding, threads, run dir, wall clock, frame schedules).
 """
 
 from areapo_torchrl.training.config_validation import ConfigError, validate_config

@@ -1,4 +1,5 @@
-"""Run-level plumbing of the recipe: seeding, threads, the run directory, "every N frames" schedules."""
+"""Run-level plumbing of the recipe: seeding, threads, the run directory, the run's wall clock, "every N frames"
+schedules."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig
 
-__all__ = ["FrameSchedule", "configure_torch", "resolve_run_dir", "seed_everything"]
+__all__ = ["FrameSchedule", "RunClock", "configure_torch", "resolve_run_dir", "seed_everything"]
 
 
 def seed_everything(seed: int) -> None:
@@ -50,3 +51,15 @@ class FrameSchedule:
 
     def due(self, frames_before: int, frames_after: int) -> bool:
         return self.interval > 0 and frames_after // self.interval > frames_before // self.interval
+
+
+class RunClock:
+    """Wall-clock seconds of a run: ``offset`` (a resumed run: its checkpoint's wall time) plus the seconds since
+    the clock was made."""
+
+    def __init__(self, offset: float = 0.0) -> None:
+        self.offset = float(offset)
+        self._start = time.perf_counter()
+
+    def seconds(self) -> float:
+        return self.offset + time.perf_counter() - self._start

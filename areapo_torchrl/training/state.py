@@ -3,7 +3,8 @@
 :func:`training_state` gathers everything that decides the rest of a run: actor, critic, optimiser, estimator
 gains and trace, observation-normalisation statistics, every RNG (global torch / numpy / python, the env's and
 the transforms' generators), the minibatch sampler's pending permutation, the collector's carried env state,
-frame and iteration counters, the config, and the deployable policy bundle. :func:`restore_training_state`
+frame and iteration counters, the run's wall time so far (``wall_time_s``; older checkpoints lack it and resume
+at 0), the config, and the deployable policy bundle. :func:`restore_training_state`
 puts a freshly built run back into that state, so that on CPU a resumed run continues exactly like an
 uninterrupted one.
 """
@@ -76,11 +77,13 @@ class TrainingParts:
 
 @dataclass
 class RunCounters:
-    """Progress of a run: frames collected, iterations done, best evaluation score so far (or None)."""
+    """Progress of a run: frames collected, iterations done, best evaluation score so far (or None), wall-clock
+    seconds since the run started (as of the last checkpoint written)."""
 
     frames: int = 0
     iteration: int = 0
     best_score: float | None = None
+    wall_time_s: float = 0.0
 
 
 # --------------------------------------------------------------------------------------------- env parts
@@ -172,7 +175,8 @@ def push_worker_statistics(collector: BaseCollector, env: EnvBase) -> None:
 
 # --------------------------------------------------------------------------------------------- save
 def training_state(cfg: DictConfig, counters: RunCounters, parts: TrainingParts) -> dict[str, Any]:
-    """The checkpoint dict (keys ``areapo_torchrl.checkpoint.CHECKPOINT_KEYS``), tensors cloned to CPU.
+    """The checkpoint dict (keys ``areapo_torchrl.checkpoint.CHECKPOINT_KEYS`` and ``wall_time_s``), tensors cloned
+    to CPU.
 
     With a multi-process collector, call :func:`pull_worker_statistics` first.
     """
@@ -185,6 +189,7 @@ def training_state(cfg: DictConfig, counters: RunCounters, parts: TrainingParts)
         "frames": int(counters.frames),
         "iteration": int(counters.iteration),
         "best_score": counters.best_score,
+        "wall_time_s": float(counters.wall_time_s),
         "config": OmegaConf.to_container(cfg, resolve=True),
         "actor": actor.state_dict(),
         "critic": parts.critic.state_dict(),
@@ -271,4 +276,9 @@ def restore_training_state(state: Mapping[str, Any], parts: TrainingParts) -> Ru
     parts.buffer.sampler.load_state_dict(state["collector"]["sampler"])
     push_worker_statistics(parts.collector, parts.env)
     restore_global_rng_state(state["rng"]["global"])
-    return RunCounters(frames=int(state["frames"]), iteration=int(state["iteration"]), best_score=state["best_score"])
+    return RunCounters(
+        frames=int(state["frames"]),
+        iteration=int(state["iteration"]),
+        best_score=state["best_score"],
+        wall_time_s=float(state.get("wall_time_s", 0.0)),  # optional: checkpoints written before it lack it
+    )

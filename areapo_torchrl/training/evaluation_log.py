@@ -1,0 +1,99 @@
+"""The evaluation log of a training run: ``<run dir>/evaluations.csv``, one row per periodic evaluation.
+
+Columns, in this order: ``frames``, ``iteration``, ``wall_time_s`` (wall-clock seconds since the run's set-up
+finished; a resumed run continues from its checkpoint's value, or from 0 when the checkpoint has none, as those
+written before this log existed), then the evaluator's metrics in
+the order it returns them (``eval.kind=realai``: ``score``, ``uptime``, ``n_swingups``; ``mean_reward``:
+``score``, ``mean_reward``). The header is written with the first row; every row is appended, flushed and
+fsynced as it is written, so a crash loses nothing already logged. :func:`read_evaluation_log` reads a log back
+(e.g. for :func:`areapo_torchrl.evaluation.plots.plot_learning_curve`).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+__all__ = ["EVALUATIONS_CSV", "RUN_COLUMNS", "EvaluationLog", "read_evaluation_log"]
+
+#: file name of the log inside a run dir
+EVALUATIONS_CSV = "evaluations.csv"
+#: the columns before the evaluator's metrics
+RUN_COLUMNS = ("frames", "iteration", "wall_time_s")
+
+
+class EvaluationLog:
+    """Appends one row per evaluation to the csv at ``path`` (header with the first row; the module docstring).
+
+    The columns are fixed by the first row (or by the header of a non-empty file already at ``path``); a later
+    evaluation that returns other metrics raises ValueError rather than shift the columns.
+    """
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = Path(path)
+        self.columns: tuple[str, ...] | None = None
+
+    def write(self, *, frames: int, iteration: int, wall_time_s: float, scores: Mapping[str, float]) -> None:
+        """Appends the row ``frames, iteration, wall_time_s, *scores.values()`` and flushes it to disk."""
+        clash = [name for name in scores if name in RUN_COLUMNS]
+        if clash:
+            raise ValueError(f"evaluation metrics may not be named like the run columns {list(RUN_COLUMNS)}: {clash}")
+        row = {"frames": int(frames), "iteration": int(iteration), "wall_time_s": float(wall_time_s)}
+        row.update({name: float(value) for name, value in scores.items()})
+        write_header = False
+        if self.columns is None:
+            existing = self._existing_header()
+            write_header = existing is None
+            self.columns = tuple(row) if existing is None else existing
+        if tuple(row) != self.columns:
+            raise ValueError(
+                f"{self.path}: this evaluation's columns {list(row)} differ from the log's {list(self.columns)}"
+            )
+        with self.path.open("a", newline="") as file:
+            writer = csv.writer(file)
+            if write_header:
+                writer.writerow(self.columns)
+            writer.writerow(row.values())
+            file.flush()
+            os.fsync(file.fileno())
+
+    def _existing_header(self) -> tuple[str, ...] | None:
+        if not self.path.is_file() or self.path.stat().st_size == 0:
+            return None
+        with self.path.open(newline="") as file:
+            return tuple(next(csv.reader(file), ()))
+
+
+def read_evaluation_log(
+    source: str | os.PathLike, *, required: Sequence[str] = ("frames", "score")
+) -> list[dict[str, float]]:
+    """The rows of an evaluation log as ``{column: float}`` dicts, in file order.
+
+    ``source`` is the csv or a run dir holding :data:`EVALUATIONS_CSV`. Raises ``FileNotFoundError`` when there
+    is no such file, and ValueError naming the file when it lacks a ``required`` column, has no rows, or holds a
+    non-numeric value.
+    """
+    path = Path(source)
+    if path.is_dir():
+        path = path / EVALUATIONS_CSV
+    if not path.is_file():
+        raise FileNotFoundError(f"no evaluation log at {path} (neither a csv nor a run dir with {EVALUATIONS_CSV})")
+    with path.open(newline="") as file:
+        reader = csv.DictReader(file)
+        header = list(reader.fieldnames or [])
+        missing = [name for name in required if name not in header]
+        if missing:
+            raise ValueError(f"{path} lacks the column(s) {missing} of an evaluation log; its columns are {header}")
+        rows = []
+        for record in reader:
+            try:
+                rows.append({name: float(value) for name, value in record.items()})
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"{path}, line {reader.line_num}: expected one number per column {header}, got {record}"
+                ) from None
+    if not rows:
+        raise ValueError(f"{path} holds no evaluations (only a header)")
+    return rows

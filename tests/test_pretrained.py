@@ -1,0 +1,80 @@
+"""The shipped policies, ``pretrained:<robot>`` (``areapo_torchrl/pretrained/<robot>.pt``).
+
+A shipped file must load with ``torch.load(weights_only=True)`` and hold a valid policy bundle under ``"policy"``,
+and its policy must clearly beat the zero controller on the official protocol (seeds 0 and 1, 60 s, official
+schedule). Until a robot's policy is shipped its tests skip; the same checks also run on a stand-in made from the
+authors' released v3 weights (``../shared/reference/policies``), so they are exercised before anything ships.
+"""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+
+import pytest
+import torch
+
+from areapo_torchrl.checkpoint import validate_policy_bundle
+from areapo_torchrl.evaluation import PolicyController, available_pretrained, controllers, evaluate, load_controller
+from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS
+
+SEEDS = [0, 1]
+MIN_SCORE = 0.5  # mean RealAI score a shipped policy must exceed (released v3 on these seeds: ≈ 0.64 / 0.76)
+MIN_MARGIN = 0.3  # ... and the zero controller's by this much (≈ 0.03 on these seeds)
+
+
+@functools.cache
+def _zero_score(robot: str) -> float:
+    return float(evaluate(load_controller("zero", robot), robot, seeds=SEEDS).mean_score)
+
+
+def _pretrained_file(robot: str) -> Path:
+    return controllers.PRETRAINED_DIR / f"{robot}.pt"
+
+
+def _require_shipped(robot: str) -> None:
+    if robot not in available_pretrained():
+        pytest.skip(f"no pretrained:{robot} policy is shipped yet ({_pretrained_file(robot)} is absent)")
+
+
+def _check_file_holds_a_bundle(robot: str) -> None:
+    path = _pretrained_file(robot)
+    data = torch.load(path, map_location="cpu", weights_only=True)
+    assert isinstance(data, dict) and "policy" in data, f"{path}: expected a dict with key 'policy'"
+    bundle = validate_policy_bundle(data["policy"], source=str(path))
+    assert bundle["robot"] == robot
+
+
+def _check_beats_the_zero_controller(robot: str) -> None:
+    score = float(evaluate(load_controller(f"pretrained:{robot}", robot), robot, seeds=SEEDS).mean_score)
+    zero = _zero_score(robot)
+    assert score > MIN_SCORE and score > zero + MIN_MARGIN, f"pretrained:{robot}: {score:.3f} (zero: {zero:.3f})"
+
+
+@pytest.mark.parametrize("robot", AI_OLYMPICS_ROBOTS)
+def test_shipped_file_is_a_weights_only_policy_bundle(robot):
+    _require_shipped(robot)
+    _check_file_holds_a_bundle(robot)
+
+
+@pytest.mark.parametrize("robot", AI_OLYMPICS_ROBOTS)
+def test_shipped_policy_beats_the_zero_controller(robot):
+    _require_shipped(robot)
+    _check_beats_the_zero_controller(robot)
+
+
+@pytest.fixture
+def released_v3_as_pretrained(reference_dir, tmp_path, monkeypatch):
+    """``PRETRAINED_DIR`` pointed at a temporary dir holding the released v3 policies as shipped files would be."""
+    for robot in AI_OLYMPICS_ROBOTS:
+        controller = PolicyController.from_released(reference_dir / "policies" / f"ar_eapo_v3_{robot}.npz", robot)
+        torch.save({"policy": controller.to_bundle()}, tmp_path / f"{robot}.pt")
+    monkeypatch.setattr(controllers, "PRETRAINED_DIR", tmp_path)
+    return tmp_path
+
+
+@pytest.mark.parametrize("robot", AI_OLYMPICS_ROBOTS)
+def test_the_checks_pass_on_the_released_v3_policy_as_a_stand_in(robot, released_v3_as_pretrained):
+    assert robot in available_pretrained()
+    _check_file_holds_a_bundle(robot)
+    _check_beats_the_zero_controller(robot)
