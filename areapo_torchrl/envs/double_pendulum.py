@@ -39,6 +39,7 @@ __all__ = [
     "DoublePendulumEnv",
     "NonFiniteStateError",
     "action_to_joint_torque",
+    "action_to_torque_matrix",
     "advance",
     "compiled_advance",
     "resolve_plant",
@@ -58,6 +59,16 @@ class NonFiniteStateError(FloatingPointError):
     def __init__(self, message: str, indices: list[tuple[int, ...]]):
         super().__init__(message)
         self.indices = indices
+
+
+def action_to_torque_matrix(
+    joints: tuple[int, ...], plant: PlantParams, dtype: torch.dtype, device: torch.device | str | None = None
+) -> torch.Tensor:
+    """S [k, 2] with τ = a @ S for normalised actions: row i puts limit_j·a_i on joint j = joints[i]."""
+    s = torch.zeros(len(joints), 2, dtype=dtype, device=device)
+    for row, joint in enumerate(joints):
+        s[row, joint] = plant.torque_limit[joint]
+    return s
 
 
 def resolve_plant(plant: str | PlantParams) -> PlantParams:
@@ -247,10 +258,7 @@ class DoublePendulumEnv(EnvBase):
         """S [k, 2] with τ = a @ S: row i puts limit_j·a_i on joint j = actuated_joints[i] (N m: I)."""
         if self.action_mode == "joint_torque":
             return torch.eye(2, dtype=self.dtype, device=self.device)
-        s = torch.zeros(len(self.actuated_joints), 2, dtype=self.dtype, device=self.device)
-        for row, joint in enumerate(self.actuated_joints):
-            s[row, joint] = self.plant.torque_limit[joint]
-        return s
+        return action_to_torque_matrix(self.actuated_joints, self.plant, self.dtype, self.device)
 
     def _make_specs(self) -> None:
         bs, dev, dt = self.batch_size, self.device, self.dtype

@@ -11,13 +11,13 @@ from torchrl.envs import Compose, EnvBase, InitTracker, StepCounter, Transform, 
 from areapo_torchrl.envs.double_pendulum import DoublePendulumEnv
 from areapo_torchrl.envs.dynamics import PlantParams
 from areapo_torchrl.transforms import (
-    RESET_PRESETS,
     AngleEncoding,
     BernoulliTruncation,
     GaussianReset,
     QuadraticCostReward,
     RunningObservationNorm,
     VelocityNormalization,
+    resolve_reset_std,
 )
 from areapo_torchrl.transforms.functional import observation_dim
 
@@ -74,10 +74,7 @@ def make_training_env(
         isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or max_episode_steps <= 0
     ):
         raise ValueError(f"max_episode_steps must be None or a positive int, got {max_episode_steps!r}")
-    if isinstance(reset_std, str):
-        if reset_std not in RESET_PRESETS:
-            raise ValueError(f"unknown reset preset {reset_std!r}; allowed: {sorted(RESET_PRESETS)} or a number")
-        reset_std = RESET_PRESETS[reset_std][1]
+    reset_std = resolve_reset_std(reset_std)
 
     base = DoublePendulumEnv(
         robot,

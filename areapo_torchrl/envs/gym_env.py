@@ -16,10 +16,11 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from areapo_torchrl.envs.double_pendulum import ACTUATED_JOINTS, ROBOTS, resolve_plant
+from areapo_torchrl.envs.double_pendulum import ACTUATED_JOINTS, ROBOTS, action_to_torque_matrix, resolve_plant
 from areapo_torchrl.envs.dynamics import INTEGRATORS, PlantParams, clip_torque, step
-from areapo_torchrl.transforms import RESET_PRESETS, BernoulliTruncation, GaussianReset, QuadraticCostReward
+from areapo_torchrl.transforms import BernoulliTruncation, GaussianReset, QuadraticCostReward
 from areapo_torchrl.transforms.functional import encode_observation, observation_dim
+from areapo_torchrl.transforms.gaussian_reset import resolve_reset_std
 
 __all__ = ["DoublePendulumGymEnv"]
 
@@ -62,10 +63,7 @@ class DoublePendulumGymEnv(gym.Env):
             raise ValueError(f"dt must be a finite number > 0 (seconds), got {dt!r}")
         if max_episode_steps is not None and (not isinstance(max_episode_steps, int) or max_episode_steps <= 0):
             raise ValueError(f"max_episode_steps must be None or a positive int, got {max_episode_steps!r}")
-        if isinstance(reset_std, str):
-            if reset_std not in RESET_PRESETS:
-                raise ValueError(f"unknown reset preset {reset_std!r}; allowed: {sorted(RESET_PRESETS)} or a number")
-            reset_std = RESET_PRESETS[reset_std][1]
+        reset_std = resolve_reset_std(reset_std)
         self.robot = robot
         self.plant = resolve_plant(plant)
         self.dt, self.integrator = float(dt), integrator
@@ -77,9 +75,7 @@ class DoublePendulumGymEnv(gym.Env):
         self.p_trunc = BernoulliTruncation(p_trunc).p
         encode_observation(torch.zeros(4), encoding, max_velocity)  # validates encoding and max_velocity
         joints = ACTUATED_JOINTS[robot]
-        self._action_to_torque = torch.zeros(len(joints), 2, dtype=torch.float64)
-        for row, joint in enumerate(joints):
-            self._action_to_torque[row, joint] = self.plant.torque_limit[joint]
+        self._action_to_torque = action_to_torque_matrix(joints, self.plant, torch.float64)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(len(joints),), dtype=np.float32)
         dim = observation_dim(encoding)
         self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(dim,), dtype=np.float32)

@@ -6,7 +6,7 @@ Training order (what :func:`areapo_torchrl.envs.make_training_env` composes): :c
 """
 
 from areapo_torchrl.transforms.angle_encoding import AngleEncoding
-from areapo_torchrl.transforms.gaussian_reset import RESET_PRESETS, GaussianReset
+from areapo_torchrl.transforms.gaussian_reset import RESET_PRESETS, GaussianReset, resolve_reset_std
 from areapo_torchrl.transforms.observation_normalization import RunningObservationNorm
 from areapo_torchrl.transforms.quadratic_cost_reward import REWARD_PRESETS, QuadraticCostReward
 from areapo_torchrl.transforms.random_truncation import (
@@ -33,4 +33,5 @@ __all__ = [
     "QuadraticCostReward",
     "RunningObservationNorm",
     "VelocityNormalization",
+    "resolve_reset_std",
 ]

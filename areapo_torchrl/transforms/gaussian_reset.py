@@ -12,7 +12,7 @@ from torchrl.envs import Transform
 
 from areapo_torchrl.transforms._common import RandomTransformMixin, as_float_vector
 
-__all__ = ["RESET_PRESETS", "GaussianReset"]
+__all__ = ["RESET_PRESETS", "GaussianReset", "resolve_reset_std"]
 
 #: Named reset distributions (mean, std) around the hanging position x = 0:
 #: ``icra2025_text`` — the ICRA 2025 report's text, σ = 6.0; ``icra2025_table`` — its Table I, "reset noise
@@ -22,6 +22,15 @@ RESET_PRESETS: dict[str, tuple[tuple[float, ...], float]] = {
     "icra2025_table": ((0.0, 0.0, 0.0, 0.0), math.sqrt(4.0)),
     "iros2024": ((0.0, 0.0, 0.0, 0.0), 0.01),
 }
+
+
+def resolve_reset_std(std: float | Sequence[float] | str) -> float | Sequence[float]:
+    """σ as given, or the σ of a :data:`RESET_PRESETS` name."""
+    if not isinstance(std, str):
+        return std
+    if std not in RESET_PRESETS:
+        raise ValueError(f"unknown reset preset {std!r}; allowed: {sorted(RESET_PRESETS)} or a number")
+    return RESET_PRESETS[std][1]
 
 
 class GaussianReset(RandomTransformMixin, Transform):
