@@ -7,6 +7,12 @@ A **policy bundle** is the plain dict a deployed controller needs (format_versio
      "network": PolicyNetwork.config(), "state_dict": PolicyNetwork.state_dict(),
      "obs_norm": None | {"mean": Tensor[D], "var": Tensor[D], "count": float, "eps": float, "clip": float}}
 
+A **shipped policy file** (``areapo_torchrl/pretrained/<robot>.pt``, written by :func:`export_policy`) is
+``{"format_version": 1, "kind": "areapo_torchrl.pretrained_policy", "policy": bundle, "training": {...},
+"evaluation": None | {...}}``: the bundle plus where it came from (frames, iterations, wall time, best
+periodic-evaluation score and the run's config) and, optionally, its measured RealAI scores. It is a few hundred
+kB, where a training checkpoint (critic and optimiser included) is about 4 MB.
+
 A **training checkpoint** is a dict with everything a run needs to continue bit for bit on CPU: actor,
 critic, optimiser, estimator gains and trace, observation-normalisation statistics, RNG states, the
 collector's carried env state, frame count, the config, and the bundle under ``"policy"`` (so
@@ -34,6 +40,9 @@ from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS as ROBOTS
 CHECKPOINT_FORMAT_VERSION = 1
 POLICY_BUNDLE_FORMAT_VERSION = 1
 CHECKPOINT_KIND = "areapo_torchrl.training_checkpoint"
+PRETRAINED_KIND = "areapo_torchrl.pretrained_policy"
+#: the training checkpoint's entries a shipped policy file keeps under "training"
+PRETRAINED_TRAINING_KEYS = ("frames", "iteration", "wall_time_s", "best_score", "config")
 
 POLICY_BUNDLE_KEYS = (
     "format_version",
@@ -67,9 +76,11 @@ __all__ = [
     "CHECKPOINT_FORMAT_VERSION",
     "CHECKPOINT_KEYS",
     "POLICY_BUNDLE_FORMAT_VERSION",
+    "PRETRAINED_KIND",
     "CheckpointError",
     "atomic_torch_save",
     "capture_global_rng_state",
+    "export_policy",
     "load_checkpoint",
     "make_policy_bundle",
     "restore_global_rng_state",
@@ -264,3 +275,34 @@ def load_checkpoint(path: str | os.PathLike, *, map_location: str | torch.device
         raise CheckpointError(f"{path}: checkpoint is missing keys {missing}")
     validate_policy_bundle(state["policy"], source=str(path))
     return dict(state)
+
+
+def export_policy(
+    checkpoint: str | os.PathLike | Mapping[str, Any],
+    path: str | os.PathLike,
+    *,
+    robot: str | None = None,
+    evaluation: Mapping[str, Any] | None = None,
+) -> Path:
+    """Writes the shipped policy file (module docstring) of a training checkpoint, atomically; returns ``path``.
+
+    ``checkpoint`` is a checkpoint's path or the dict :func:`load_checkpoint` returned. ``robot``, when given,
+    must be the checkpoint's robot. ``evaluation`` is stored as given (plain values only, so the file stays
+    weights-only loadable), e.g. the mean and per-seed RealAI scores on seeds 0–9.
+    """
+    source = "the checkpoint" if isinstance(checkpoint, Mapping) else str(checkpoint)
+    state = checkpoint if isinstance(checkpoint, Mapping) else load_checkpoint(checkpoint)
+    if state.get("kind") != CHECKPOINT_KIND:
+        raise CheckpointError(f"{source} is not an areapo_torchrl training checkpoint (kind {state.get('kind')!r})")
+    bundle = validate_policy_bundle(state["policy"], source=source)
+    if robot is not None and bundle["robot"] != robot:
+        raise CheckpointError(f"{source} holds a {bundle['robot']} policy, not a {robot} one")
+    training = {key: state.get(key) for key in PRETRAINED_TRAINING_KEYS}
+    shipped = {
+        "format_version": POLICY_BUNDLE_FORMAT_VERSION,
+        "kind": PRETRAINED_KIND,
+        "policy": bundle,
+        "training": training,
+        "evaluation": None if evaluation is None else dict(evaluation),
+    }
+    return atomic_torch_save(shipped, path)

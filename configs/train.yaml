@@ -19,6 +19,10 @@ seed: 0          # seeds torch / numpy / python and the env's reset and truncati
 resume: null     # path of a training checkpoint (.pt) to continue from. The composed config must equal the
                  #   checkpoint's except eval.*, checkpoint.*, logger.*, progress_bar, run_name,
                  #   device.num_threads and algo.total_frames (raise it to train longer)
+init_from: null  # fine-tuning: path of a training checkpoint whose actor, critic, Adam moments, estimator gains and
+                 #   observation statistics start this run. The config may differ (same network sizes, encoding and
+                 #   normalisation); the env, RNGs and optimiser hyperparameters are this run's. Frames, iterations and
+                 #   wall time continue from the checkpoint's (raise algo.total_frames above them); not with resume
 run_name: ${robot.name}_${algo.name}_${env.name}_seed${seed}
 
 eval:

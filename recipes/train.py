@@ -5,6 +5,7 @@
     python recipes/train.py +experiment=smoke       # end-to-end in < 1 min on 2 CPU cores
     python recipes/train.py --multirun seed=1,2,3   # a seed sweep
     python recipes/train.py resume=outputs/<run>/checkpoints/last.pt   # continue a run
+    python recipes/train.py init_from=<ckpt> env=icra2025_var4 algo.total_frames=40_000_000  # fine-tune a run
 
 One iteration (areapo.md §5): collect num_envs × rollout_steps frames with the sampling policy → AREntropyGAE
 advantages with the current gains, then one gain update → `epochs` passes of minibatches drawn without
@@ -50,6 +51,7 @@ from areapo_torchrl.training.state import (
     pull_worker_statistics,
     restore_training_state,
     training_state,
+    warm_start_training_state,
 )
 
 log = logging.getLogger("areapo_torchrl.train")
@@ -75,8 +77,9 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
     run_dir = resolve_run_dir(run_dir)
     configure_torch(cfg.device)
     seed_everything(cfg.seed)
-    checkpoint = load_checkpoint(cfg.resume) if cfg.resume else None
-    if checkpoint is not None:
+    start_from = cfg.resume or cfg.init_from  # validate_config allows one of them at most
+    checkpoint = load_checkpoint(start_from) if start_from else None
+    if cfg.resume:
         check_resume_compatible(checkpoint["config"], cfg, cfg.resume)
 
     # ---- the parts: one batched env with the training transforms, actor/critic, estimator, loss, optimiser
@@ -92,14 +95,19 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
     done_iterations = 0 if checkpoint is None else int(checkpoint["iteration"])
     if done_iterations >= total_iterations:
         raise CheckpointError(
-            f"{cfg.resume} already holds {checkpoint['frames']} frames: raise algo.total_frames "
+            f"{start_from} already holds {checkpoint['frames']} frames: raise algo.total_frames "
             f"(now {cfg.algo.total_frames}) to continue it"
         )
     collector = make_collector(cfg, env, actor, total_frames=(total_iterations - done_iterations) * frames_per_batch)
     parts = TrainingParts(env, actor, critic, estimator, optimizer, buffer, collector)
-    counters = RunCounters() if checkpoint is None else restore_training_state(checkpoint, parts)
-    if checkpoint is not None:
+    if checkpoint is None:
+        counters = RunCounters()
+    elif cfg.resume:
+        counters = restore_training_state(checkpoint, parts)
         log.info("resumed %s at %d frames (%.0f s)", cfg.resume, counters.frames, counters.wall_time_s)
+    else:
+        counters = warm_start_training_state(checkpoint, parts, cfg.init_from)
+        log.info("fine-tuning %s from %d frames (%.0f s)", cfg.init_from, counters.frames, counters.wall_time_s)
     clock = RunClock(counters.wall_time_s)  # the run's wall-clock seconds; a resumed run continues its checkpoint's
 
     # ---- around the loop: evaluation, logging, checkpoints, progress bar

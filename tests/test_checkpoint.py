@@ -14,9 +14,11 @@ from areapo_torchrl.checkpoint import (
     CHECKPOINT_KEYS,
     CHECKPOINT_KIND,
     POLICY_BUNDLE_KEYS,
+    PRETRAINED_KIND,
     CheckpointError,
     atomic_torch_save,
     capture_global_rng_state,
+    export_policy,
     load_checkpoint,
     make_policy_bundle,
     restore_global_rng_state,
@@ -118,6 +120,35 @@ def test_a_policy_only_file_cannot_resume(tmp_path):
     path = atomic_torch_save({"policy": _bundle()}, tmp_path / "pendubot.pt")
     with pytest.raises(CheckpointError, match=r"not an areapo_torchrl training checkpoint.*policy bundle"):
         load_checkpoint(path)
+
+
+def test_exported_policy_file_keeps_the_bundle_and_the_training_record_only(tmp_path):
+    state = _checkpoint_state(wall_time_s=12.5, best_score=0.7)
+    checkpoint = save_checkpoint(state, tmp_path / "run" / "best.pt")
+    evaluation = {"seeds": [0, 1], "scores": [0.5, 0.7], "mean_score": 0.6, "std_score": 0.1}
+    path = export_policy(checkpoint, tmp_path / "pendubot.pt", robot="pendubot", evaluation=evaluation)
+    shipped = torch.load(path, weights_only=True)
+    assert set(shipped) == {"format_version", "kind", "policy", "training", "evaluation"}
+    assert shipped["kind"] == PRETRAINED_KIND and shipped["evaluation"] == evaluation
+    assert shipped["training"] == {
+        "frames": 8192,
+        "iteration": 1,
+        "wall_time_s": 12.5,
+        "best_score": 0.7,
+        "config": {"seed": 0},
+    }
+    torch.testing.assert_close(shipped["policy"]["state_dict"], state["policy"]["state_dict"])
+    assert "actor" not in shipped and "optimizer" not in shipped
+    assert list(tmp_path.glob(".*.tmp")) == []
+
+
+def test_export_refuses_another_robot_and_non_checkpoints(tmp_path):
+    checkpoint = save_checkpoint(_checkpoint_state(), tmp_path / "best.pt")
+    with pytest.raises(CheckpointError, match=r"best.pt holds a pendubot policy, not a acrobot one"):
+        export_policy(checkpoint, tmp_path / "acrobot.pt", robot="acrobot")
+    with pytest.raises(CheckpointError, match=r"not an areapo_torchrl training checkpoint \(kind None\)"):
+        export_policy({"policy": _bundle()}, tmp_path / "x.pt")
+    assert not (tmp_path / "acrobot.pt").exists() and not (tmp_path / "x.pt").exists()
 
 
 def test_policy_bundle_has_the_documented_keys_and_copies_tensors():

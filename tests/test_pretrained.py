@@ -21,6 +21,7 @@ from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS
 SEEDS = [0, 1]
 MIN_SCORE = 0.5  # mean RealAI score a shipped policy must exceed (released v3 on these seeds: ≈ 0.64 / 0.76)
 MIN_MARGIN = 0.3  # ... and the zero controller's by this much (≈ 0.03 on these seeds)
+RECORDED_SCORE_TOLERANCE = 0.05  # per seed: a batch of 2 trials rounds differently from the batch of 10 recorded
 
 
 @functools.cache
@@ -45,8 +46,17 @@ def _check_file_holds_a_bundle(robot: str) -> None:
     assert bundle["robot"] == robot
 
 
+def _shipped_scores(robot: str) -> list[float]:
+    return _scores_of(_pretrained_file(robot), robot)
+
+
+@functools.cache  # keyed by the file, so the released-v3 stand-in below never sees a shipped file's scores
+def _scores_of(path: Path, robot: str) -> list[float]:
+    return [float(s) for s in evaluate(str(path), robot, seeds=SEEDS).score]
+
+
 def _check_beats_the_zero_controller(robot: str) -> None:
-    score = float(evaluate(load_controller(f"pretrained:{robot}", robot), robot, seeds=SEEDS).mean_score)
+    score = sum(_shipped_scores(robot)) / len(SEEDS)
     zero = _zero_score(robot)
     assert score > MIN_SCORE and score > zero + MIN_MARGIN, f"pretrained:{robot}: {score:.3f} (zero: {zero:.3f})"
 
@@ -61,6 +71,19 @@ def test_shipped_file_is_a_weights_only_policy_bundle(robot):
 def test_shipped_policy_beats_the_zero_controller(robot):
     _require_shipped(robot)
     _check_beats_the_zero_controller(robot)
+
+
+@pytest.mark.parametrize("robot", AI_OLYMPICS_ROBOTS)
+def test_shipped_file_records_its_training_and_reproducible_scores(robot):
+    """The README's figures come from the file's own record (recipes/export_policy.py); seeds 0-1 reproduce."""
+    _require_shipped(robot)
+    shipped = torch.load(_pretrained_file(robot), map_location="cpu", weights_only=True)
+    assert shipped["training"]["frames"] > 0 and shipped["training"]["config"]["robot"]["name"] == robot
+    record = shipped["evaluation"]
+    assert record["schedule"] == "official" and record["seeds"][: len(SEEDS)] == SEEDS
+    recorded = dict(zip(record["seeds"], record["scores"]))
+    for seed, score in zip(SEEDS, _shipped_scores(robot)):
+        assert score == pytest.approx(recorded[seed], abs=RECORDED_SCORE_TOLERANCE), f"seed {seed}"
 
 
 @pytest.fixture

@@ -18,6 +18,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from areapo_torchrl.checkpoint import CheckpointError, load_checkpoint
+from areapo_torchrl.evaluation import PolicyController, load_controller
 from areapo_torchrl.modules.networks import PolicyNetwork
 from areapo_torchrl.training.config_validation import ConfigError, validate_config
 from areapo_torchrl.training.evaluation_log import EVALUATIONS_CSV, read_evaluation_log
@@ -277,6 +278,40 @@ def test_resume_with_a_different_config_is_refused(recipe, tiny_runs, tmp_path):
         recipe.train(done, run_dir=tmp_path)
 
 
+def test_fine_tuning_starts_from_the_learner_under_a_new_config(recipe, tiny_runs, tmp_path):
+    half = tiny_runs[1]
+    start = load_checkpoint(half.last_checkpoint)
+    overrides = [*TINY, "env.p_trunc=0.01", "algo.lr=1e-4", "algo.total_frames=768"]
+    overrides.append(f"init_from={half.last_checkpoint}")
+    tuned = recipe.train(compose_config(overrides), run_dir=tmp_path / "tuned")
+    state = load_checkpoint(tuned.last_checkpoint)
+    assert (state["frames"], state["iteration"]) == (768, 3)  # counts on from the checkpoint's 512 frames
+    assert state["wall_time_s"] > start["wall_time_s"]
+    assert state["config"]["env"]["p_trunc"] == 0.01 and state["optimizer"]["param_groups"][0]["lr"] == 1e-4
+    # the learner went on from the checkpoint: Adam's step count and the observation count continue
+    step = next(iter(state["optimizer"]["state"].values()))["step"]
+    start_step = next(iter(start["optimizer"]["state"].values()))["step"]
+    assert float(step) > float(start_step) and state["obs_norm"]["count"] > start["obs_norm"]["count"]
+    fresh = recipe.train(compose_config([*TINY, "env.p_trunc=0.01", "algo.total_frames=256"]), run_dir=tmp_path / "f")
+    fresh_step = next(iter(load_checkpoint(fresh.last_checkpoint)["optimizer"]["state"].values()))["step"]
+    assert float(step) - float(start_step) == float(fresh_step)  # one iteration's updates, as a fresh run's
+    resumed = recipe.train(
+        compose_config([*overrides[:-1], "algo.total_frames=1024", f"resume={tuned.last_checkpoint}"]),
+        run_dir=tmp_path / "resumed",
+    )
+    assert resumed.frames == 1024
+
+
+def test_fine_tuning_refuses_mismatched_networks_and_resume_together(recipe, tiny_runs, tmp_path):
+    half = tiny_runs[1]
+    wide = compose_config([*TINY, "algo.policy_hidden_sizes=[16,16]", f"init_from={half.last_checkpoint}"])
+    with pytest.raises(CheckpointError, match=r"cannot warm-start from .*last\.pt: its networks"):
+        recipe.train(wide, run_dir=tmp_path / "wide")
+    both = compose_config([*TINY, f"init_from={half.last_checkpoint}", f"resume={half.last_checkpoint}"])
+    with pytest.raises(ConfigError, match=r"give one of them"):
+        recipe.train(both, run_dir=tmp_path / "both")
+
+
 def test_checkpoint_holds_the_training_state_and_a_deployable_bundle(tiny_runs):
     full = tiny_runs[0]
     state = load_checkpoint(full.last_checkpoint)
@@ -300,6 +335,32 @@ def test_checkpoint_holds_the_training_state_and_a_deployable_bundle(tiny_runs):
     torch.testing.assert_close(net.state_dict()["mean.weight"], actor_weights["mean.weight"])
     best = load_checkpoint(full.best_checkpoint)
     assert best["best_score"] == full.best_score == max(h["eval/score"] for h in full.history if "eval/score" in h)
+
+
+def test_export_recipe_ships_a_small_policy_file_that_deploys(tiny_runs, tmp_path):
+    """`python recipes/export_policy.py CKPT --robot pendubot --output F --seeds 1`: measured, small, loadable."""
+    full = tiny_runs[0]
+    output = tmp_path / "pendubot.pt"
+    command = [sys.executable, str(PROJECT_ROOT / "recipes" / "export_policy.py"), str(full.last_checkpoint)]
+    proc = subprocess.run(
+        [*command, "--robot", "pendubot", "--output", str(output), "--seeds", "1", "--threads", "1"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    shipped = torch.load(output, weights_only=True)
+    assert shipped["training"]["frames"] == 1024 and shipped["evaluation"]["seeds"] == [0]
+    assert output.stat().st_size < os.path.getsize(full.last_checkpoint) / 2
+    assert f"RealAI {shipped['evaluation']['mean_score']:.3f}" in proc.stdout
+    assert isinstance(load_controller(str(output), "pendubot"), PolicyController)
+    wrong = subprocess.run(
+        [*command, "--robot", "acrobot", "--output", str(tmp_path / "a.pt")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert wrong.returncode == 2 and "pendubot policy" in wrong.stderr and not (tmp_path / "a.pt").exists()
 
 
 def test_smoke_experiment_runs_from_the_command_line(tmp_path):

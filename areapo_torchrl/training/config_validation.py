@@ -115,6 +115,16 @@ def validate_config(cfg: DictConfig) -> DictConfig:
         lambda v: v is None or (isinstance(v, str) and Path(v).is_file()),
         "null or an existing file",
     )
+    c.check(
+        "init_from",
+        lambda v: v is None or (isinstance(v, str) and Path(v).is_file()),
+        "null or an existing file",
+    )
+    if cfg.get("resume") and cfg.get("init_from"):
+        c.errors.append(
+            f"resume={cfg.resume!r} and init_from={cfg.init_from!r}: give one of them (resume continues a run with "
+            "its own config; init_from fine-tunes a checkpoint under a new config)"
+        )
     c.check("run_name", lambda v: isinstance(v, str) and v != "" and "/" not in v, "a non-empty name without '/'")
     c.boolean("progress_bar")
 

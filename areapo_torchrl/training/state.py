@@ -6,7 +6,8 @@ the transforms' generators), the minibatch sampler's pending permutation, the co
 frame and iteration counters, the run's wall time so far (``wall_time_s``; older checkpoints lack it and resume
 at 0), the config, and the deployable policy bundle. :func:`restore_training_state`
 puts a freshly built run back into that state, so that on CPU a resumed run continues exactly like an
-uninterrupted one.
+uninterrupted one. :func:`warm_start_training_state` (``init_from``, fine-tuning) takes only the learner from a
+checkpoint, into a run whose config may differ.
 """
 
 from __future__ import annotations
@@ -47,11 +48,13 @@ __all__ = [
     "push_worker_statistics",
     "restore_training_state",
     "training_state",
+    "warm_start_training_state",
 ]
 
 # Config fields a resumed run may change; every other field must equal the checkpoint's.
 RESUME_MAY_DIFFER = (
     "resume",
+    "init_from",  # a fine-tuned run resumes with init_from=null
     "run_name",
     "progress_bar",
     "eval",
@@ -250,8 +253,8 @@ def check_resume_compatible(saved_config: Mapping[str, Any], cfg: DictConfig, pa
         )
 
 
-def restore_training_state(state: Mapping[str, Any], parts: TrainingParts) -> RunCounters:
-    """Loads a checkpoint dict into a freshly built run (collector already made); returns the counters."""
+def _load_learner_state(state: Mapping[str, Any], parts: TrainingParts) -> None:
+    """Actor, critic, optimiser, estimator gains/trace and observation statistics from a checkpoint dict."""
     parts.actor.load_state_dict(state["actor"])
     parts.critic.load_state_dict(state["critic"])
     parts.optimizer.load_state_dict(state["optimizer"])
@@ -261,6 +264,38 @@ def restore_training_state(state: Mapping[str, Any], parts: TrainingParts) -> Ru
         raise CheckpointError("the checkpoint's observation normalisation does not match env.normalize_observations")
     if norm is not None:
         norm.load_state_dict(state["obs_norm"])
+
+
+def warm_start_training_state(state: Mapping[str, Any], parts: TrainingParts, path: str) -> RunCounters:
+    """Fine-tuning (``init_from``): the learner of a checkpoint (see :func:`_load_learner_state`) in a freshly built
+    run whose config may differ; the env, its generators and the sampler keep this run's own seeded state.
+
+    The frame, iteration and wall-time counters continue from the checkpoint's, so a learning curve is in the
+    policy's total frames; the best score starts afresh (this run's best.pt is selected on its own evaluations).
+    """
+    own_hyperparameters = [{k: v for k, v in g.items() if k != "params"} for g in parts.optimizer.param_groups]
+    try:
+        _load_learner_state(state, parts)
+    except (RuntimeError, ValueError, KeyError) as error:  # shape/key mismatches of load_state_dict
+        first_line = str(error).strip().splitlines()[0]
+        raise CheckpointError(
+            f"cannot warm-start from {path}: its networks, optimiser or observation statistics do not fit this "
+            f"config (network sizes, env.encoding and env.normalize_observations must match): {first_line}"
+        ) from error
+    for group, hyperparameters in zip(parts.optimizer.param_groups, own_hyperparameters):
+        group.update(hyperparameters)  # Adam's moments come from the checkpoint, lr & co. from this config
+    push_worker_statistics(parts.collector, parts.env)
+    return RunCounters(
+        frames=int(state["frames"]),
+        iteration=int(state["iteration"]),
+        best_score=None,
+        wall_time_s=float(state.get("wall_time_s", 0.0)),
+    )
+
+
+def restore_training_state(state: Mapping[str, Any], parts: TrainingParts) -> RunCounters:
+    """Loads a checkpoint dict into a freshly built run (collector already made); returns the counters."""
+    _load_learner_state(state, parts)
     generators = env_generators(parts.env)
     saved_generators = state["rng"]["env"]
     if set(generators) != set(saved_generators):
