@@ -141,11 +141,18 @@ def test_defaults_are_table_one_of_the_report():
         ["+experiment=smoke"],
         ["+experiment=iros2024"],
         ["env=icra2025_var4", "logger=csv", "collector=multi_sync"],
+        ["env=icra2025_trig", "robot=acrobot"],
         ["env.reset_std=[6.0,6.0,2.0,2.0]", "algo.entropy_lmbda=null", "env.max_episode_steps=1000"],
     ],
 )
 def test_presets_compose_and_validate(overrides):
     validate_config(compose_config(overrides))
+
+
+def test_trig_env_changes_only_the_encoding():
+    report, trig = (OmegaConf.to_container(compose_config(o)["env"]) for o in ([], ["env=icra2025_trig"]))
+    changed = {k for k in report if report[k] != trig[k]}
+    assert changed == {"name", "encoding"} and trig["encoding"] == "trig"
 
 
 def test_iros2024_preset_follows_the_released_checkpoints():
