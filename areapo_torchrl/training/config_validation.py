@@ -96,6 +96,11 @@ class _Checker:
     def boolean(self, name: str) -> bool | None:
         return self.check(name, lambda v: isinstance(v, bool), "true or false")
 
+    def optional_file(self, name: str) -> str | None:
+        return self.check(
+            name, lambda v: v is None or (isinstance(v, str) and Path(v).is_file()), "null or an existing file"
+        )
+
     def floats(self, name: str, length: int, ok: Callable[[float], bool], allowed: str) -> Any:
         return self.check(
             name,
@@ -110,16 +115,8 @@ def validate_config(cfg: DictConfig) -> DictConfig:
 
     # --- top level
     c.check("seed", lambda v: _is_int(v) and 0 <= v < 2**63, "an integer in [0, 2**63)")
-    c.check(
-        "resume",
-        lambda v: v is None or (isinstance(v, str) and Path(v).is_file()),
-        "null or an existing file",
-    )
-    c.check(
-        "init_from",
-        lambda v: v is None or (isinstance(v, str) and Path(v).is_file()),
-        "null or an existing file",
-    )
+    c.optional_file("resume")
+    c.optional_file("init_from")
     if cfg.get("resume") and cfg.get("init_from"):
         c.errors.append(
             f"resume={cfg.resume!r} and init_from={cfg.init_from!r}: give one of them (resume continues a run with "
