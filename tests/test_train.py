@@ -178,6 +178,8 @@ def test_iros2024_preset_follows_the_released_checkpoints():
         ("algo.activation=gelu", "algo.activation"),
         ("env.p_trunc=1.0", "env.p_trunc"),
         ("env.reward.q=[1,2,3]", "env.reward.q"),
+        ("env.reward.uptime_bonus=-1", "env.reward.uptime_bonus"),
+        ("env.reward.uptime_height=1.0", "env.reward.uptime_height"),
         ("env.encoding=polar", "env.encoding"),
         ("env.reset_std=-1", "env.reset_std"),
         ("robot.name=cartpole", "robot.name"),
@@ -283,6 +285,18 @@ def test_resume_with_a_different_config_is_refused(recipe, tiny_runs, tmp_path):
     done = compose_config([*TINY, "algo.total_frames=512", f"resume={half.last_checkpoint}"])
     with pytest.raises(CheckpointError, match=r"raise algo\.total_frames"):
         recipe.train(done, run_dir=tmp_path)
+
+
+def test_a_checkpoint_older_than_a_config_field_resumes_as_if_it_had_its_default(recipe, tiny_runs, tmp_path):
+    state = load_checkpoint(tiny_runs[1].last_checkpoint)
+    for field in ("uptime_bonus", "uptime_height"):  # fields added after the first checkpoints were written
+        del state["config"]["env"]["reward"][field]
+    old = tmp_path / "old.pt"
+    torch.save(state, old)
+    assert recipe.train(compose_config([*TINY, f"resume={old}"]), run_dir=tmp_path / "resumed").frames == 1024
+    shaped = compose_config([*TINY, "env.reward.uptime_bonus=1.0", f"resume={old}"])
+    with pytest.raises(CheckpointError, match=r"env\.reward\.uptime_bonus: 0\.0 in the checkpoint, 1\.0 now"):
+        recipe.train(shaped, run_dir=tmp_path / "shaped")
 
 
 def test_fine_tuning_starts_from_the_learner_under_a_new_config(recipe, tiny_runs, tmp_path):

@@ -12,6 +12,8 @@ from torchrl.envs import Compose, StepCounter, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
 from areapo_torchrl.envs import DoublePendulumEnv, make_training_env, observation_normalizer
+from areapo_torchrl.envs.dynamics import PlantParams
+from areapo_torchrl.evaluation import is_up
 from areapo_torchrl.transforms import (
     RESET_PRESETS,
     AngleEncoding,
@@ -19,6 +21,7 @@ from areapo_torchrl.transforms import (
     GaussianReset,
     QuadraticCostReward,
     RunningObservationNorm,
+    UptimeBonus,
     VelocityNormalization,
 )
 from areapo_torchrl.transforms.functional import encode_observation
@@ -269,6 +272,54 @@ def test_quadratic_cost_reward_bad_arguments():
         QuadraticCostReward(goal=(math.pi, 0.0))
     with pytest.raises(ValueError, match="unknown reward preset 'x'"):
         QuadraticCostReward.from_preset("x")
+
+
+# ------------------------------------------------------------------------------- uptime bonus
+ICRA_PLANT = PlantParams.from_preset("design_C.1/model_1.1")
+
+
+def test_uptime_bonus_pays_b_exactly_where_the_score_counts_up():
+    x = random_states(2000)
+    x = torch.cat((x, torch.tensor([[math.pi, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0], [math.nan, 0.0, 0.0, 0.0]])))
+    bonus = UptimeBonus(ICRA_PLANT.l, bonus=2.5).bonus_reward(x)
+    up = is_up(x, ICRA_PLANT)
+    assert 0 < up.sum() < len(x) - 3  # random states hit both sides of the threshold
+    assert bonus.shape == (len(x), 1)
+    assert torch.equal(bonus[:, 0], 2.5 * up.double())
+    assert bonus[-3:, 0].tolist() == [2.5, 0.0, 0.0]  # upright, hanging, NaN
+    # the threshold h·(l1 + l2) = 0.45 m: just above and just below it, with the second link upright
+    l1, l2 = ICRA_PLANT.l
+    q1 = [math.acos(-(0.45 - l2 + d) / l1) for d in (-1e-9, 1e-9)]  # −l1 cos q1 + l2 = 0.45 ∓ 1e-9
+    near = torch.tensor([[a, math.pi - a, 0.0, 0.0] for a in q1], dtype=torch.float64)
+    assert UptimeBonus(ICRA_PLANT.l).bonus_reward(near)[:, 0].tolist() == [0.0, 1.0]
+
+
+def test_uptime_bonus_adds_to_the_quadratic_cost_in_the_training_env():
+    plain = make_training_env("acrobot", 16, dtype=torch.float64, seed=3, normalize_observations=False)
+    shaped = make_training_env(
+        "acrobot", 16, dtype=torch.float64, seed=3, normalize_observations=False, uptime_bonus=0.7, uptime_height=0.2
+    )
+    check_env_specs(shaped)
+    plain.set_seed(3), shaped.set_seed(3)
+    a, b = (env.rollout(50, const_policy, break_when_any_done=False) for env in (plain, shaped))
+    torch.testing.assert_close(a["next", "state"], b["next", "state"], rtol=0, atol=0)
+    up = (-0.2 * torch.cos(b["next", "state"][..., 0]) - 0.3 * torch.cos(b["next", "state"][..., :2].sum(-1))) > 0.1
+    assert 0 < up.sum() < up.numel()
+    torch.testing.assert_close(b["next", "reward"], a["next", "reward"] + 0.7 * up.unsqueeze(-1).double())
+    assert not any(isinstance(t, UptimeBonus) for t in plain.transform)  # b = 0: not in the composition
+
+
+def test_uptime_bonus_bad_arguments():
+    with pytest.raises(ValueError, match=r"uptime bonus must be >= 0, got -1"):
+        UptimeBonus((0.2, 0.3), bonus=-1)
+    with pytest.raises(ValueError, match=r"uptime bonus height must be in \(-1, 1\).*got 1.0"):
+        UptimeBonus((0.2, 0.3), height=1.0)
+    with pytest.raises(ValueError, match="uptime bonus link_lengths must be a number or 2 numbers"):
+        UptimeBonus((0.2, 0.3, 0.1))
+    with pytest.raises(ValueError, match=r"uptime bonus must be >= 0, got -0\.5"):
+        make_training_env("acrobot", 2, uptime_bonus=-0.5)
+    with pytest.raises(KeyError, match="put it after the transform that writes the reward"):
+        UptimeBonus((0.2, 0.3))(TensorDict(state=torch.zeros(2, 4), batch_size=[2]))
 
 
 # -------------------------------------------------------------------- running normalisation

@@ -27,6 +27,8 @@ from typing import Literal
 
 import torch
 
+from areapo_torchrl import kinematics
+
 __all__ = [
     "INTEGRATORS",
     "PlantParams",
@@ -290,8 +292,4 @@ def forward_kinematics(q: torch.Tensor, p: PlantParams) -> tuple[torch.Tensor, t
 
 def end_effector_height(state: torch.Tensor, p: PlantParams) -> torch.Tensor:
     """y_ee = −l1 cos q1 − l2 cos(q1 + q2) [...], from a state [..., 4] or joint angles [..., 2]."""
-    if not isinstance(state, torch.Tensor) or state.ndim == 0 or state.shape[-1] not in (2, 4):
-        shape = tuple(state.shape) if isinstance(state, torch.Tensor) else type(state).__name__
-        raise ValueError(f"state must have shape [..., 4] (or joint angles [..., 2]), got {shape}")
-    q1, q12 = state[..., 0], state[..., 0] + state[..., 1]
-    return -p.l[0] * torch.cos(q1) - p.l[1] * torch.cos(q12)
+    return kinematics.end_effector_height(state, p.l)

@@ -16,6 +16,7 @@ from areapo_torchrl.transforms import (
     GaussianReset,
     QuadraticCostReward,
     RunningObservationNorm,
+    UptimeBonus,
     VelocityNormalization,
     resolve_reset_std,
 )
@@ -39,6 +40,8 @@ def make_training_env(
     reward_q: float | Sequence[float] = (100.0, 100.0, 4.0, 2.0),
     reward_r: float = 0.0,
     goal: Sequence[float] = (math.pi, 0.0, 0.0, 0.0),
+    uptime_bonus: float = 0.0,
+    uptime_height: float = 0.9,
     encoding: str = "realaigym",
     max_velocity: float = 30.0,
     normalize_observations: bool = True,
@@ -54,7 +57,8 @@ def make_training_env(
     The composition (in this order): :class:`GaussianReset` (x0 ~ N(reset_mean, reset_std²)),
     :class:`AngleEncoding` + :class:`VelocityNormalization` (``"observation"`` =
     ``encode_observation(state, encoding, max_velocity)``), :class:`QuadraticCostReward`
-    (r = −α[eᵀQe + R τ²] on the next state), ``StepCounter(max_episode_steps)`` (only if given),
+    (r = −α[eᵀQe + R τ²] on the next state), :class:`UptimeBonus` (r += b·1[y_ee > h·(l1 + l2)], only if
+    ``uptime_bonus`` b > 0; h = ``uptime_height``), ``StepCounter(max_episode_steps)`` (only if given),
     :class:`BernoulliTruncation` (p_trunc per step; omitted when 0), :class:`RunningObservationNorm` (if
     ``normalize_observations``; SB3 statistics), ``InitTracker``. ``terminated`` is always False.
 
@@ -93,6 +97,9 @@ def make_training_env(
         VelocityNormalization(max_velocity),
         QuadraticCostReward(goal, reward_q, reward_r, reward_alpha),
     ]
+    bonus = UptimeBonus(base.plant.l, uptime_bonus, uptime_height)  # validates the arguments even when b = 0
+    if bonus.bonus > 0:
+        transforms.append(bonus)
     if max_episode_steps is not None:
         transforms.append(StepCounter(max_steps=max_episode_steps))
     truncation = BernoulliTruncation(p_trunc)  # validates p_trunc even when it is 0

@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from areapo_torchrl.envs.dynamics import PlantParams, end_effector_height
+from areapo_torchrl import kinematics
+from areapo_torchrl.envs.dynamics import PlantParams
 
 __all__ = ["count_swingups", "goal_height", "is_up", "uptime"]
 
@@ -25,8 +26,7 @@ def goal_height(plant: PlantParams, height: float = 0.9) -> float:
 
 def is_up(states: torch.Tensor, plant: PlantParams, height: float = 0.9) -> torch.Tensor:
     """``y_ee > h·(l1 + l2)`` [...] for states [..., 4] (False where the state is not finite)."""
-    states = torch.as_tensor(states)
-    return (end_effector_height(states, plant) > goal_height(plant, height)) & torch.isfinite(states).all(-1)
+    return kinematics.is_up(torch.as_tensor(states), plant.l, height)
 
 
 def uptime(t: torch.Tensor | np.ndarray, up: torch.Tensor | np.ndarray) -> torch.Tensor:

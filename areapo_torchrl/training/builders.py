@@ -58,6 +58,8 @@ def env_kwargs(cfg: DictConfig) -> dict[str, Any]:
         "reward_q": tuple(float(x) for x in env.reward.q),
         "reward_r": float(env.reward.r),
         "goal": tuple(float(x) for x in env.reward.goal),
+        "uptime_bonus": float(env.reward.uptime_bonus),
+        "uptime_height": float(env.reward.uptime_height),
         "encoding": env.encoding,
         "max_velocity": float(env.max_velocity),
         "normalize_observations": bool(env.normalize_observations),

@@ -189,6 +189,8 @@ def validate_config(cfg: DictConfig) -> DictConfig:
     c.floats("env.reward.q", 4, lambda x: x >= 0, "numbers >= 0 (the diagonal of Q)")
     c.non_negative("env.reward.r")
     c.floats("env.reward.goal", 4, lambda x: True, "finite numbers")
+    c.non_negative("env.reward.uptime_bonus")
+    c.check("env.reward.uptime_height", lambda v: _is_number(v) and -1 < v < 1, "a number in (-1, 1) (of l1 + l2)")
     c.one_of("env.encoding", ENCODINGS)
     c.positive("env.max_velocity")
     c.boolean("env.normalize_observations")

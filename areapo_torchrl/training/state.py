@@ -38,6 +38,7 @@ from areapo_torchrl.objectives import AREntropyGAE
 from areapo_torchrl.training.builders import policy_network
 
 __all__ = [
+    "ADDED_FIELD_DEFAULTS",
     "RESUME_MAY_DIFFER",
     "RunCounters",
     "TrainingParts",
@@ -63,6 +64,13 @@ RESUME_MAY_DIFFER = (
     "device.num_threads",
     "algo.total_frames",
 )
+
+# Config fields added after checkpoints were first written, with the value that reproduces what those
+# checkpoints ran: a checkpoint without the field compares as if it had this value.
+ADDED_FIELD_DEFAULTS: dict[str, Any] = {
+    "env.reward.uptime_bonus": 0.0,
+    "env.reward.uptime_height": 0.9,
+}
 
 
 @dataclass
@@ -239,7 +247,7 @@ def _may_differ(name: str) -> bool:
 def check_resume_compatible(saved_config: Mapping[str, Any], cfg: DictConfig, path: str) -> None:
     """Raises :class:`CheckpointError` listing every field (other than :data:`RESUME_MAY_DIFFER`) where the
     current config differs from the one the checkpoint was trained with."""
-    saved = _flatten(saved_config)
+    saved = {**ADDED_FIELD_DEFAULTS, **_flatten(saved_config)}
     now = _flatten(OmegaConf.to_container(cfg, resolve=True))
     diffs = [
         f"{name}: {saved.get(name, '<absent>')!r} in the checkpoint, {now.get(name, '<absent>')!r} now"

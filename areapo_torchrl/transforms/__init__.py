@@ -1,8 +1,8 @@
 """torchrl transforms of the AR-EAPO double-pendulum MDP (one concept per module) and their pure maths.
 
 Training order (what :func:`areapo_torchrl.envs.make_training_env` composes): :class:`GaussianReset`,
-:class:`AngleEncoding`, :class:`VelocityNormalization`, :class:`QuadraticCostReward`, (``StepCounter``),
-:class:`BernoulliTruncation`, :class:`RunningObservationNorm`, ``InitTracker``.
+:class:`AngleEncoding`, :class:`VelocityNormalization`, :class:`QuadraticCostReward`, (:class:`UptimeBonus`),
+(``StepCounter``), :class:`BernoulliTruncation`, :class:`RunningObservationNorm`, ``InitTracker``.
 """
 
 from areapo_torchrl.transforms.angle_encoding import AngleEncoding
@@ -14,6 +14,7 @@ from areapo_torchrl.transforms.random_truncation import (
     P_TRUNC_IROS2024,
     BernoulliTruncation,
 )
+from areapo_torchrl.transforms.uptime_bonus import UptimeBonus
 from areapo_torchrl.transforms.velocity_normalization import (
     MAX_VELOCITY_V2,
     MAX_VELOCITY_V3,
@@ -32,6 +33,7 @@ __all__ = [
     "GaussianReset",
     "QuadraticCostReward",
     "RunningObservationNorm",
+    "UptimeBonus",
     "VelocityNormalization",
     "resolve_reset_std",
 ]

@@ -12,6 +12,8 @@ from collections.abc import Sequence
 
 import torch
 
+from areapo_torchrl.kinematics import is_up
+
 __all__ = [
     "ENCODINGS",
     "encode_angles",
@@ -21,6 +23,7 @@ __all__ = [
     "observation_dim",
     "quadratic_cost_reward",
     "update_running_moments",
+    "uptime_bonus_reward",
     "wrap_angle_realaigym",
     "wrap_to_pi",
     "wrapped_state_error",
@@ -138,3 +141,14 @@ def quadratic_cost_reward(
     if r_weight:
         cost = cost + r_weight * torque.to(state.dtype).square().sum(-1, keepdim=True)
     return -alpha * cost
+
+
+def uptime_bonus_reward(
+    state: torch.Tensor, link_lengths: Sequence[float], bonus: float, height: float = 0.9
+) -> torch.Tensor:
+    """``b·1[y_ee > h·(l1 + l2)]`` [..., 1]: the RealAI score's "up" indicator (h = 0.9), scaled by ``bonus`` b.
+
+    The ICRA 2025 score is the fraction of time up, with no velocity term; the quadratic cost also pays for
+    velocity, which this bonus does not.
+    """
+    return bonus * is_up(state, link_lengths, height).unsqueeze(-1).to(state.dtype)

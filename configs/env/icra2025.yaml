@@ -12,6 +12,8 @@ reward:                   # r = −α [(s−g)ᵀ Q (s−g) + R·τ²], angle er
   q: [100.0, 100.0, 4.0, 2.0]   # Q = diag(100, 100, 4, 2) (report)
   r: 0.0                  # no torque penalty (report)
   goal: [3.141592653589793, 0.0, 0.0, 0.0]   # g = (π, 0, 0, 0): upright
+  uptime_bonus: 0.0       # b: r += b·1[y_ee > h·(l1 + l2)], the score's "up" (UptimeBonus); 0 = off (report)
+  uptime_height: 0.9      # h: the RealAI score's goal height, 0.45 m for design C.1
 encoding: realaigym       # wrapped angles (q mod 2π − π)/π and normalised velocities (report "state"); or trig
 max_velocity: 30.0        # velocity normalisation v_max [rad/s]: the v3 (ICRA 2025) controllers use 30
 normalize_observations: true   # running mean/var normalisation of the observation (SB3 VecNormalize, §9 item 10)
