@@ -23,7 +23,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import hydra
-import torch
 from omegaconf import DictConfig
 from tqdm import tqdm
 
@@ -41,6 +40,7 @@ from areapo_torchrl.training.builders import (
 from areapo_torchrl.training.config_validation import validate_config
 from areapo_torchrl.training.evaluation import make_evaluator
 from areapo_torchrl.training.evaluation_log import EVALUATIONS_CSV, EvaluationLog
+from areapo_torchrl.training.gradient_step import gradient_step
 from areapo_torchrl.training.metrics import MinibatchMeans, iteration_metrics
 from areapo_torchrl.training.runtime import FrameSchedule, RunClock, configure_torch, resolve_run_dir, seed_everything
 from areapo_torchrl.training.state import (
@@ -146,17 +146,17 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
             data = estimator(data, update_gain=True)
 
             # ---- 3. epochs × minibatches without replacement → AREAPOLoss → Adam with grad-norm clip
+            #         (a step whose gradient is not finite is skipped)
             buffer.extend(data.reshape(-1).select(*loss_module.in_keys))
             minibatch_means = MinibatchMeans()
             for _ in range(cfg.algo.epochs):
                 for minibatch in buffer:
                     losses = loss_module(minibatch)
                     loss = sum(value for key, value in losses.items() if key.startswith("loss_"))
-                    optimizer.zero_grad(set_to_none=True)
-                    loss.backward()
-                    torch.nn.utils.clip_grad_norm_(parameters, cfg.algo.max_grad_norm)
-                    optimizer.step()
-                    minibatch_means.add(losses)
+                    if gradient_step(loss, optimizer, parameters, cfg.algo.max_grad_norm):
+                        minibatch_means.add(losses)
+                    else:  # a non-finite loss or gradient: the step is skipped and counted
+                        minibatch_means.skipped += 1
             collector.update_policy_weights_()
 
             # ---- 4. log; evaluate and keep the best; checkpoint

@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from areapo_torchrl.objectives.functional import (
+    LOG_RATIO_MAX,
     ar_entropy_gae,
     clipped_surrogate_loss,
     entropy_reward,
@@ -232,6 +233,22 @@ def test_clipped_surrogate_by_hand():
     assert (new.grad != 0).tolist() == [False, True, True, False]
     with pytest.raises(ValueError, match="one shape"):
         clipped_surrogate_loss(new, old, adv.view(4, 1), 0.05)
+
+
+def test_clipped_surrogate_stays_finite_where_the_ratio_would_overflow():
+    # log-ratios of 200 (exp overflows float32 past ≈ 88.7) and −200, next to an ordinary sample
+    old = torch.tensor([-150.0, 50.0, -1.0])
+    new = torch.tensor([50.0, -150.0, -0.99]).requires_grad_()
+    for adv in (torch.tensor([1.0, 1.0, 1.0]), torch.tensor([-1.0, -1.0, -1.0]), torch.tensor([0.0, 0.0, 1.0])):
+        out = clipped_surrogate_loss(new, old, adv, 0.05)
+        (grad,) = torch.autograd.grad(out.loss, new)
+        assert torch.isfinite(out.loss) and torch.isfinite(grad).all(), adv
+        assert grad[0] == 0  # past the bound the sample has no gradient
+    assert math.isfinite(out.approx_kl.item()) and math.isfinite(out.mean_ratio.item())
+    # at and below the bound the loss is the plain (SB3) formula
+    at = torch.tensor([LOG_RATIO_MAX, 3.0, -40.0])
+    plain = -torch.minimum(at.exp() * -1.0, at.exp().clamp(0.95, 1.05) * -1.0).mean()
+    assert clipped_surrogate_loss(at, torch.zeros(3), torch.full((3,), -1.0), 0.05).loss == plain
 
 
 def test_explained_variance():

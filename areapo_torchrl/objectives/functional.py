@@ -232,6 +232,10 @@ def normalize_advantage(advantage: torch.Tensor, eps: float = 1e-8) -> torch.Ten
     return (advantage - advantage.mean()) / (advantage.std() + eps)
 
 
+#: Upper bound of the log-ratio ``log π_θ − log π_old`` in :func:`clipped_surrogate_loss` (e²⁰ ≈ 4.9e8).
+LOG_RATIO_MAX = 20.0
+
+
 def clipped_surrogate_loss(
     log_prob: torch.Tensor, old_log_prob: torch.Tensor, advantage: torch.Tensor, clip_epsilon: Scalar
 ) -> SurrogateLoss:
@@ -242,6 +246,11 @@ def clipped_surrogate_loss(
 
     Diagnostics as SB3 logs them: clip fraction mean(|ratio − 1| > ε) and approx-KL
     mean((ratio − 1) − log ratio).
+
+    The log-ratio is clamped to at most :data:`LOG_RATIO_MAX` (ratio ≤ e²⁰ ≈ 4.9e8) before ``exp``: beyond it
+    float32 ``exp`` soon overflows to inf, and inf times the zero gradient of the unselected branch of ``min``
+    is NaN, which the grad-norm clip spreads to every weight. Below the bound (every ratio PPO ever keeps
+    unclipped) the loss equals SB3's exactly; above it the sample's gradient is zero.
     """
     if not (log_prob.shape == old_log_prob.shape == advantage.shape):
         raise ValueError(
@@ -249,7 +258,7 @@ def clipped_surrogate_loss(
             f"{tuple(log_prob.shape)}, old_log_prob {tuple(old_log_prob.shape)}, "
             f"advantage {tuple(advantage.shape)}"
         )
-    log_ratio = log_prob - old_log_prob
+    log_ratio = (log_prob - old_log_prob).clamp_max(LOG_RATIO_MAX)
     ratio = log_ratio.exp()
     clipped = ratio.clamp(1 - clip_epsilon, 1 + clip_epsilon)
     loss = -torch.minimum(ratio * advantage, clipped * advantage).mean()

@@ -25,11 +25,14 @@ LOSS_METRIC_NAMES = {
 
 
 class MinibatchMeans:
-    """Means over an iteration's minibatches of the loss outputs in :data:`LOSS_METRIC_NAMES` (one sync)."""
+    """Means over an iteration's minibatches of the loss outputs in :data:`LOSS_METRIC_NAMES` (one sync), and
+    the count of minibatches whose optimiser step was skipped (``skipped``: a non-finite gradient; not in the
+    means)."""
 
     def __init__(self) -> None:
         self._sums: dict[str, torch.Tensor] = {}
         self.count = 0
+        self.skipped = 0
 
     def add(self, losses: TensorDictBase) -> None:
         for key in LOSS_METRIC_NAMES:
@@ -58,7 +61,8 @@ def iteration_metrics(
 ) -> dict[str, float]:
     """``train/*`` metrics of one iteration: frames, throughput, the minibatch means of the losses, approx-KL,
     clip fraction and explained variances, the gains ρ_r and ρ_e after the update, the batch's mean reward and
-    entropy reward, the mean pre-tanh policy σ, the number of finished episodes, and the wall time of each
+    entropy reward, the mean pre-tanh policy σ, the number of finished episodes, the number of skipped
+    optimiser steps (``skipped_updates``: non-finite gradients), and the wall time of each
     phase (``seconds``: ``collect`` = the rollout, ``update`` = estimator + SGD) as ``time_<phase>_s``."""
     keys = estimator.tensor_keys
     batch = torch.stack(
@@ -71,7 +75,7 @@ def iteration_metrics(
             estimator.entropy_gain.float(),
         ]
     ).tolist()
-    metrics = {"frames": float(frames), "frames_per_s": frames_per_s}
+    metrics = {"frames": float(frames), "frames_per_s": frames_per_s, "skipped_updates": float(losses.skipped)}
     metrics.update({f"time_{phase}_s": value for phase, value in seconds.items()})
     metrics.update(losses.means())
     metrics.update(
