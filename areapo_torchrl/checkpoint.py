@@ -206,11 +206,15 @@ def _python_state_to_plain(state: tuple) -> list:
 
 # --------------------------------------------------------------------------------------------- save / load
 def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
-    """``torch.save`` to a temp file in the target directory, fsync, then ``os.replace`` onto ``path``."""
+    """``torch.save`` to a temp file in the target directory, fsync, then ``os.replace`` onto ``path``.
+
+    The file gets the permissions of a plain ``open(path, "w")`` (0666 less the umask), not ``mkstemp``'s 0600.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.chmod(tmp_name, 0o666 & ~_current_umask())
         with os.fdopen(fd, "wb") as f:
             torch.save(obj, f)
             f.flush()
@@ -221,6 +225,12 @@ def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
         raise
     _fsync_directory(path.parent)
     return path
+
+
+def _current_umask() -> int:
+    mask = os.umask(0)  # the umask can only be read by setting it
+    os.umask(mask)
+    return mask
 
 
 def _fsync_directory(directory: Path) -> None:

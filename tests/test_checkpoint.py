@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import os
 import pickle
 import random
+import stat
 
 import numpy as np
 import pytest
@@ -77,6 +79,19 @@ def test_failed_write_keeps_the_previous_file(tmp_path):
         atomic_torch_save({"a": lambda: None}, path)
     assert torch.equal(torch.load(path, weights_only=True)["a"], torch.ones(2))
     assert [p.name for p in tmp_path.iterdir()] == ["x.pt"]
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077])
+def test_saved_files_get_the_permissions_of_a_plain_write(tmp_path, umask):
+    old = os.umask(umask)
+    try:
+        path = atomic_torch_save({"a": torch.ones(2)}, tmp_path / "x.pt")
+        plain = tmp_path / "plain"
+        plain.write_bytes(b"")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(path.stat().st_mode) == stat.S_IMODE(plain.stat().st_mode) == 0o666 & ~umask
+    assert os.umask(old) == old  # the umask is left as it was
 
 
 def test_missing_file_names_the_path(tmp_path):
