@@ -3,7 +3,7 @@
 # the first table of shared/spec/areapo.md): `python recipes/train.py` is the report's pendubot run (30M frames).
 #   robot=acrobot              the acrobot run
 #   env=icra2025_var4          Table I's "reset noise variance 4.0" (σ = 2) instead of the text's σ = 6.0
-#   env=icra2025_trig          (cos q, sin q) angle encoding: how the shipped policies were trained (README Results)
+#   env=icra2025_trig          (cos q, sin q) angle encoding: the base of the shipped policies (README Results)
 #   +experiment=iros2024       the IROS 2024 (AR-EAPO v2) preset: algo=iros2024 env=iros2024
 #   +experiment=smoke          end-to-end in < 1 min on 2 CPU cores
 #   --multirun seed=1,2,3      a seed sweep (one hydra job per seed)
