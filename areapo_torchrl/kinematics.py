@@ -10,7 +10,7 @@ from collections.abc import Sequence
 
 import torch
 
-__all__ = ["end_effector_height", "is_up"]
+__all__ = ["end_effector_height", "goal_height", "is_up"]
 
 
 def end_effector_height(state: torch.Tensor, link_lengths: Sequence[float]) -> torch.Tensor:
@@ -26,8 +26,13 @@ def end_effector_height(state: torch.Tensor, link_lengths: Sequence[float]) -> t
     return -l1 * torch.cos(q1) - l2 * torch.cos(q12)
 
 
+def goal_height(link_lengths: Sequence[float], height: float = 0.9) -> float:
+    """The goal threshold ``h·(l1 + l2)`` [m] (0.45 m for design C.1, h = 0.9)."""
+    return height * (link_lengths[0] + link_lengths[1])
+
+
 def is_up(state: torch.Tensor, link_lengths: Sequence[float], height: float = 0.9) -> torch.Tensor:
     """``y_ee > h·(l1 + l2)`` [...] (the RealAI score's "up", h = 0.9: 0.45 m for design C.1), False where the
     state is not finite (as ``NaN > h`` is in the official code)."""
-    threshold = height * (link_lengths[0] + link_lengths[1])
-    return (end_effector_height(state, link_lengths) > threshold) & torch.isfinite(state).all(-1)
+    above = end_effector_height(state, link_lengths) > goal_height(link_lengths, height)
+    return above & torch.isfinite(state).all(-1)

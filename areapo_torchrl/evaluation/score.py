@@ -21,7 +21,7 @@ __all__ = ["count_swingups", "goal_height", "is_up", "uptime"]
 
 def goal_height(plant: PlantParams, height: float = 0.9) -> float:
     """The goal threshold ``h·(l1 + l2)`` [m] (0.45 m for design C.1)."""
-    return height * (plant.l[0] + plant.l[1])
+    return kinematics.goal_height(plant.l, height)
 
 
 def is_up(states: torch.Tensor, plant: PlantParams, height: float = 0.9) -> torch.Tensor:
