@@ -46,13 +46,26 @@ class QuadraticCostReward(Transform):
         reward_key: NestedKey = "reward",
     ):
         super().__init__(in_keys=[state_key, torque_key], out_keys=[reward_key])
-        self.r_weight = as_float_vector("reward r_weight", r_weight, 1, min_value=0.0)[0]
-        self.alpha = as_float_vector("reward alpha", alpha, 1, min_value=0.0)[0]
         self.register_buffer("goal", torch.tensor(as_float_vector("goal", goal, 4), dtype=torch.float64))
-        self.register_buffer(
-            "q_weights",
-            torch.tensor(as_float_vector("reward q_weights", q_weights, 4, min_value=0.0), dtype=torch.float64),
-        )
+        self.register_buffer("q_weights", torch.zeros(4, dtype=torch.float64))
+        self.set_weights(alpha=alpha, q_weights=q_weights, r_weight=r_weight)
+
+    def set_weights(
+        self,
+        *,
+        alpha: float | None = None,
+        q_weights: float | Sequence[float] | None = None,
+        r_weight: float | None = None,
+    ) -> None:
+        """Sets α, the diagonal of Q and R (each ≥ 0; None keeps the current one), e.g. from a schedule between
+        batches."""
+        if alpha is not None:
+            self.alpha = as_float_vector("reward alpha", alpha, 1, min_value=0.0)[0]
+        if q_weights is not None:
+            q = as_float_vector("reward q_weights", q_weights, 4, min_value=0.0)
+            self.q_weights.copy_(torch.tensor(q, dtype=torch.float64))
+        if r_weight is not None:
+            self.r_weight = as_float_vector("reward r_weight", r_weight, 1, min_value=0.0)[0]
 
     @classmethod
     def from_preset(cls, name: str, **kwargs) -> QuadraticCostReward:

@@ -42,12 +42,16 @@ class BernoulliTruncation(RandomTransformMixin, Transform):
         seed: int | None = None,
         generator: torch.Generator | None = None,
     ):
-        if isinstance(p, bool) or not isinstance(p, (int, float)) or not (math.isfinite(p) and 0 <= p < 1):
-            raise ValueError(f"truncation probability p must be in [0, 1), got {p!r}")
         super().__init__(in_keys=[], out_keys=[])
-        self.p = float(p)
+        self.set_probability(p)
         self.truncated_key, self.done_key = truncated_key, done_key
         self.init_random_stream(seed, generator)
+
+    def set_probability(self, p: float) -> None:
+        """Sets the per-step truncation probability p ∈ [0, 1) (e.g. from a schedule, between batches)."""
+        if isinstance(p, bool) or not isinstance(p, (int, float)) or not (math.isfinite(p) and 0 <= p < 1):
+            raise ValueError(f"truncation probability p must be in [0, 1), got {p!r}")
+        self.p = float(p)
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         done = next_tensordict.get(self.done_key)

@@ -37,10 +37,14 @@ class UptimeBonus(Transform):
         self.link_lengths = as_float_vector("uptime bonus link_lengths", link_lengths, 2, min_value=0.0)
         if sum(self.link_lengths) <= 0:
             raise ValueError(f"uptime bonus link_lengths must not both be 0, got {link_lengths!r}")
-        self.bonus = as_float_vector("uptime bonus", bonus, 1, min_value=0.0)[0]
+        self.set_bonus(bonus)
         self.height = as_float_vector("uptime bonus height", height, 1)[0]
         if not -1.0 < self.height < 1.0:
             raise ValueError(f"uptime bonus height must be in (-1, 1) (a fraction of l1 + l2), got {height!r}")
+
+    def set_bonus(self, bonus: float) -> None:
+        """Sets the bonus b ≥ 0 per up step (e.g. from a schedule, between batches)."""
+        self.bonus = as_float_vector("uptime bonus", bonus, 1, min_value=0.0)[0]
 
     def bonus_reward(self, state: torch.Tensor) -> torch.Tensor:
         """``b·1[up]`` [..., 1] for states [..., 4]."""
