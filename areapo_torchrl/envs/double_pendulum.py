@@ -6,7 +6,8 @@ must write their features to new keys (``"observation"``) and never overwrite ``
 transform at reset time. One step is one zero-order-hold integration step of :func:`~.dynamics.step`:
 
     τ = S·a                 (S maps the normalised action a ∈ [−1, 1]^k onto the actuated joints, scaled by
-                             their torque limits; the passive joint gets 0)
+                             their torque limits; the passive joint gets 0, or, with a passive torque limit
+                             τ_p > 0, its own action entry scaled by τ_p: one action per joint)
     τ ← clip(τ, ±τ_max)     (both joints, as the official simulator)
     x' = x + dt·k(x, τ)     (RK4 or Euler)
 
@@ -42,6 +43,7 @@ __all__ = [
     "action_to_torque_matrix",
     "advance",
     "compiled_advance",
+    "per_joint_torque_limits",
     "resolve_plant",
 ]
 
@@ -62,13 +64,38 @@ class NonFiniteStateError(FloatingPointError):
 
 
 def action_to_torque_matrix(
-    joints: tuple[int, ...], plant: PlantParams, dtype: torch.dtype, device: torch.device | str | None = None
+    joints: tuple[int, ...],
+    plant: PlantParams,
+    dtype: torch.dtype,
+    device: torch.device | str | None = None,
+    limits: Sequence[float] | None = None,
 ) -> torch.Tensor:
-    """S [k, 2] with τ = a @ S for normalised actions: row i puts limit_j·a_i on joint j = joints[i]."""
+    """S [k, 2] with τ = a @ S for normalised actions: row i puts limit_i·a_i on joint j = joints[i], with
+    limit_i = ``limits[i]`` if given, else the plant's ``torque_limit[j]``."""
+    if limits is not None and len(limits) != len(joints):
+        raise ValueError(f"limits must give one torque limit per action entry ({len(joints)}), got {limits!r}")
     s = torch.zeros(len(joints), 2, dtype=dtype, device=device)
     for row, joint in enumerate(joints):
-        s[row, joint] = plant.torque_limit[joint]
+        s[row, joint] = plant.torque_limit[joint] if limits is None else limits[row]
     return s
+
+
+def per_joint_torque_limits(robot: str, plant: PlantParams, passive_torque_limit: float) -> tuple[float, float]:
+    """(τ1_max, τ2_max) of a one-action-per-joint policy of an AI Olympics ``robot``: the plant's limit on the
+    actuated joint, ``passive_torque_limit`` on the passive one (ICRA 2025 hardware: acrobot [0.5, 6], pendubot
+    [6, 0.5] N m)."""
+    if robot not in ACTUATED_JOINTS or len(ACTUATED_JOINTS[robot]) != 1:
+        raise ValueError(f"a passive torque limit needs a robot with one passive joint (acrobot, pendubot): {robot!r}")
+    limit = float(passive_torque_limit)
+    if not (math.isfinite(limit) and limit >= 0):
+        raise ValueError(f"passive_torque_limit must be a finite number >= 0 (N m), got {passive_torque_limit!r}")
+    active = ACTUATED_JOINTS[robot][0]
+    if limit > plant.torque_limit[1 - active]:
+        raise ValueError(
+            f"passive_torque_limit must be <= the plant's limit on the passive joint "
+            f"({plant.torque_limit[1 - active]} N m), got {passive_torque_limit!r}"
+        )
+    return tuple(float(plant.torque_limit[j]) if j == active else limit for j in (0, 1))  # type: ignore[return-value]
 
 
 def resolve_plant(plant: str | PlantParams) -> PlantParams:
@@ -172,6 +199,10 @@ class DoublePendulumEnv(EnvBase):
             (k = 1, or 2 for ``double_pendulum``), joint torque = ``torque_limit[j]·a``, 0 on the passive one.
             ``"joint_torque"``: action [..., 2] is the full joint torque in N m for both joints (clipped to
             ±torque_limit), e.g. for a controller that also drives the passive joint.
+        passive_torque_limit: τ_p ≥ 0 [N m], acrobot and pendubot in ``"normalized"`` mode only. 0 (default):
+            one action, on the actuated joint. τ_p > 0: one action per joint, [..., 2] ∈ [−1, 1] in joint order,
+            torque = (τ1_max, τ2_max)·a with the plant's limit on the actuated joint and τ_p on the passive one
+            (the ICRA 2025 hardware controllers: 0.5 N m, i.e. [0.5, 6] acrobot, [6, 0.5] pendubot).
         initial_state: the state every reset returns before any reset transform (default: hanging at rest,
             the evaluation protocol's ``x0``); 4 numbers.
         check_finite: if True (default), a step that produces a NaN/inf state raises
@@ -205,6 +236,7 @@ class DoublePendulumEnv(EnvBase):
         device: torch.device | str = "cpu",
         dtype: torch.dtype = torch.float32,
         action_mode: ActionMode = "normalized",
+        passive_torque_limit: float = 0.0,
         initial_state: Sequence[float] = (0.0, 0.0, 0.0, 0.0),
         check_finite: bool = True,
         compile_dynamics: bool = False,
@@ -231,6 +263,21 @@ class DoublePendulumEnv(EnvBase):
         self.check_finite = bool(check_finite)
         self.compile_dynamics = bool(compile_dynamics)
         self.actuated_joints = ACTUATED_JOINTS[robot]
+        if (
+            isinstance(passive_torque_limit, bool)
+            or not isinstance(passive_torque_limit, (int, float))
+            or not (math.isfinite(passive_torque_limit) and passive_torque_limit >= 0)
+        ):
+            raise ValueError(f"passive_torque_limit must be a finite number >= 0 (N m), got {passive_torque_limit!r}")
+        self.passive_torque_limit = float(passive_torque_limit)
+        if self.passive_torque_limit > 0 and (action_mode != "normalized" or robot == "double_pendulum"):
+            raise ValueError(
+                f"passive_torque_limit > 0 needs action_mode='normalized' and robot 'acrobot' or 'pendubot', got "
+                f"{passive_torque_limit!r} with action_mode={action_mode!r}, robot={robot!r}"
+            )
+        self._joint_limits = (
+            per_joint_torque_limits(robot, self.plant, self.passive_torque_limit) if self.passive_torque_limit else ()
+        )
         initial = torch.as_tensor(initial_state, dtype=dtype, device=device)
         if initial.shape != (4,) or not torch.isfinite(initial).all():
             raise ValueError(f"initial_state must be 4 finite numbers (q1, q2, q1dot, q2dot), got {initial_state!r}")
@@ -245,20 +292,30 @@ class DoublePendulumEnv(EnvBase):
     # ----------------------------------------------------------------------------------------- set-up
     @property
     def action_dim(self) -> int:
-        """Last dimension of the action: 2 in ``joint_torque`` mode, else the number of actuated joints."""
-        return 2 if self.action_mode == "joint_torque" else len(self.actuated_joints)
+        """Last dimension of the action: 2 in ``joint_torque`` mode or with a passive torque limit, else the number
+        of actuated joints."""
+        return len(self.action_joints)
+
+    @property
+    def action_joints(self) -> tuple[int, ...]:
+        """The joint each action entry drives: (0, 1) in ``joint_torque`` mode or with a passive torque limit, else
+        the actuated joints."""
+        if self.action_mode == "joint_torque" or self.passive_torque_limit > 0:
+            return (0, 1)
+        return self.actuated_joints
 
     @property
     def torque_limit(self) -> tuple[float, ...]:
-        """|τ| bound of each action entry in N m (the plant's limit of the joint it drives)."""
-        joints = (0, 1) if self.action_mode == "joint_torque" else self.actuated_joints
-        return tuple(float(self.plant.torque_limit[j]) for j in joints)
+        """|τ| bound of each action entry in N m (the plant's limit of the joint it drives; τ_p on a passive one)."""
+        if self.passive_torque_limit > 0:
+            return self._joint_limits
+        return tuple(float(self.plant.torque_limit[j]) for j in self.action_joints)
 
     def _action_to_torque_matrix(self) -> torch.Tensor:
-        """S [k, 2] with τ = a @ S: row i puts limit_j·a_i on joint j = actuated_joints[i] (N m: I)."""
+        """S [k, 2] with τ = a @ S: row i puts limit_i·a_i on joint ``action_joints[i]`` (N m: I)."""
         if self.action_mode == "joint_torque":
             return torch.eye(2, dtype=self.dtype, device=self.device)
-        return action_to_torque_matrix(self.actuated_joints, self.plant, self.dtype, self.device)
+        return action_to_torque_matrix(self.action_joints, self.plant, self.dtype, self.device, self.torque_limit)
 
     def _make_specs(self) -> None:
         bs, dev, dt = self.batch_size, self.device, self.dtype
@@ -362,5 +419,6 @@ class DoublePendulumEnv(EnvBase):
         return (
             f"{type(self).__name__}(robot={self.robot!r}, dt={self.dt}, integrator={self.integrator!r}, "
             f"batch_size={tuple(self.batch_size)}, device={self.device}, dtype={self.dtype}, "
-            f"action_mode={self.action_mode!r}, compile_dynamics={self.compile_dynamics})"
+            f"action_mode={self.action_mode!r}, passive_torque_limit={self.passive_torque_limit}, "
+            f"compile_dynamics={self.compile_dynamics})"
         )

@@ -17,6 +17,7 @@ from areapo_torchrl.transforms import (
     QuadraticCostReward,
     RunningObservationNorm,
     UptimeBonus,
+    VelocityLimit,
     VelocityNormalization,
     resolve_reset_std,
 )
@@ -42,6 +43,10 @@ def make_training_env(
     goal: Sequence[float] = (math.pi, 0.0, 0.0, 0.0),
     uptime_bonus: float = 0.0,
     uptime_height: float = 0.9,
+    passive_torque_limit: float = 0.0,
+    velocity_limit: float | None = None,
+    velocity_limit_terminate: bool = True,
+    velocity_limit_penalty: float = 0.0,
     encoding: str = "realaigym",
     max_velocity: float = 30.0,
     normalize_observations: bool = True,
@@ -58,14 +63,19 @@ def make_training_env(
     :class:`AngleEncoding` + :class:`VelocityNormalization` (``"observation"`` =
     ``encode_observation(state, encoding, max_velocity)``), :class:`QuadraticCostReward`
     (r = −α[eᵀQe + R τ²] on the next state), :class:`UptimeBonus` (r += b·1[y_ee > h·(l1 + l2)], only if
-    ``uptime_bonus`` b > 0; h = ``uptime_height``), ``StepCounter(max_episode_steps)`` (only if given),
+    ``uptime_bonus`` b > 0; h = ``uptime_height``), :class:`VelocityLimit` (only if ``velocity_limit`` v̄ is
+    given: a step to max|q̇| > v̄ terminates if ``velocity_limit_terminate`` and costs ``velocity_limit_penalty``),
+    ``StepCounter(max_episode_steps)`` (only if given),
     :class:`BernoulliTruncation` (p_trunc per step; omitted when 0), :class:`RunningObservationNorm` (if
-    ``normalize_observations``; SB3 statistics), ``InitTracker``. ``terminated`` is always False.
+    ``normalize_observations``; SB3 statistics), ``InitTracker``. ``terminated`` is False unless the velocity
+    limit terminates.
 
     ``reset_std`` is σ (one number or 4) or a name of :data:`~areapo_torchrl.transforms.RESET_PRESETS`
     (``"icra2025_text"`` σ = 6, ``"icra2025_table"`` σ = 2, ``"iros2024"`` σ = 0.01). ``seed`` seeds the base
     env's generator, from which the reset and the truncation draw (``env.set_seed`` reseeds both).
     ``compile_dynamics=True`` runs the plant step as one compiled kernel (see :class:`DoublePendulumEnv`).
+    ``passive_torque_limit`` τ_p > 0 gives one action per joint (the passive joint's motor up to τ_p N m; see
+    :class:`DoublePendulumEnv`), 0 one action on the actuated joint.
     Keys: ``"observation"`` (policy input), ``"state"`` (raw), ``"action"`` ∈ [−1, 1], ``"reward"``,
     ``"done"``, ``"terminated"``, ``"truncated"``, ``"is_init"`` (+ ``"step_count"`` with a step limit).
     """
@@ -89,6 +99,7 @@ def make_training_env(
         device=device,
         dtype=dtype,
         compile_dynamics=compile_dynamics,
+        passive_torque_limit=passive_torque_limit,
         seed=seed,
     )
     transforms: list[Transform] = [
@@ -100,6 +111,10 @@ def make_training_env(
     bonus = UptimeBonus(base.plant.l, uptime_bonus, uptime_height)  # validates the arguments even when b = 0
     if bonus.bonus > 0:
         transforms.append(bonus)
+    if velocity_limit is not None:
+        transforms.append(
+            VelocityLimit(velocity_limit, terminate=velocity_limit_terminate, penalty=velocity_limit_penalty)
+        )
     if max_episode_steps is not None:
         transforms.append(StepCounter(max_steps=max_episode_steps))
     truncation = BernoulliTruncation(p_trunc)  # validates p_trunc even when it is 0

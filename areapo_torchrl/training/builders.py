@@ -42,12 +42,15 @@ __all__ = [
 
 def env_kwargs(cfg: DictConfig) -> dict[str, Any]:
     """Keyword arguments of ``make_training_env`` from ``cfg.robot``, ``cfg.env`` and ``cfg.device``
-    (plain types, so they pickle into collector worker processes)."""
+    (plain types, so they pickle into collector worker processes). The plant is ``env.plant``, or the robot's
+    (``robot.plant``) where that is null; fields newer than a config (``env.plant``, ``env.passive_torque_limit``,
+    ``env.velocity_limit``) take the values that reproduce the env before them."""
     env = cfg.env
     reset_std = OmegaConf.to_container(env.reset_std) if OmegaConf.is_list(env.reset_std) else float(env.reset_std)
+    limit = env.get("velocity_limit") or {}
     return {
         "robot": cfg.robot.name,
-        "plant": cfg.robot.plant,
+        "plant": cfg.robot.plant if env.get("plant") is None else env.plant,
         "dt": float(env.dt),
         "integrator": env.integrator,
         "reset_mean": tuple(float(x) for x in env.reset_mean),
@@ -60,6 +63,10 @@ def env_kwargs(cfg: DictConfig) -> dict[str, Any]:
         "goal": tuple(float(x) for x in env.reward.goal),
         "uptime_bonus": float(env.reward.uptime_bonus),
         "uptime_height": float(env.reward.uptime_height),
+        "passive_torque_limit": float(env.get("passive_torque_limit", 0.0)),
+        "velocity_limit": None if limit.get("limit") is None else float(limit["limit"]),
+        "velocity_limit_terminate": bool(limit.get("terminate", True)),
+        "velocity_limit_penalty": float(limit.get("penalty", 0.0)),
         "encoding": env.encoding,
         "max_velocity": float(env.max_velocity),
         "normalize_observations": bool(env.normalize_observations),

@@ -193,6 +193,22 @@ def validate_config(cfg: DictConfig) -> DictConfig:
     c.check("env.reward.uptime_height", lambda v: _is_number(v) and -1 < v < 1, "a number in (-1, 1) (of l1 + l2)")
     c.one_of("env.encoding", ENCODINGS)
     c.positive("env.max_velocity")
+    c.check("env.plant", lambda v: v is None or _is_known_plant(v), "null (robot.plant) or a PlantParams preset name")
+    c.check(
+        "env.passive_torque_limit",
+        lambda v: _is_number(v) and 0 <= v <= 6,
+        "a number in [0, 6] (N m on the passive joint; 0 = one action, on the actuated joint)",
+    )
+    c.check(
+        "env.velocity_limit.limit", lambda v: v is None or (_is_number(v) and v > 0), "null or a number > 0 (rad/s)"
+    )
+    terminate = c.boolean("env.velocity_limit.terminate")
+    penalty = c.non_negative("env.velocity_limit.penalty")
+    if c.get("env.velocity_limit.limit") is not None and terminate is False and penalty == 0:
+        c.errors.append(
+            "env.velocity_limit: a limit with terminate=false and penalty=0 does nothing; set one of them, "
+            "or limit=null"
+        )
     c.boolean("env.normalize_observations")
     c.positive("env.obs_norm_eps")
     c.positive("env.obs_norm_clip")

@@ -63,6 +63,7 @@ RESUME_MAY_DIFFER = (
     "logger",
     "device.num_threads",
     "algo.total_frames",
+    "robot.hardware",  # acts only through the env.* fields that interpolate it, which are compared (resolved)
 )
 
 # Config fields added after checkpoints were first written, with the value that reproduces what those
@@ -70,6 +71,11 @@ RESUME_MAY_DIFFER = (
 ADDED_FIELD_DEFAULTS: dict[str, Any] = {
     "env.reward.uptime_bonus": 0.0,
     "env.reward.uptime_height": 0.9,
+    "env.plant": None,
+    "env.passive_torque_limit": 0.0,
+    "env.velocity_limit.limit": None,
+    "env.velocity_limit.terminate": True,
+    "env.velocity_limit.penalty": 0.0,
 }
 
 

@@ -2,7 +2,8 @@
 
 Training order (what :func:`areapo_torchrl.envs.make_training_env` composes): :class:`GaussianReset`,
 :class:`AngleEncoding`, :class:`VelocityNormalization`, :class:`QuadraticCostReward`, (:class:`UptimeBonus`),
-(``StepCounter``), :class:`BernoulliTruncation`, :class:`RunningObservationNorm`, ``InitTracker``.
+(:class:`VelocityLimit`), (``StepCounter``), :class:`BernoulliTruncation`, :class:`RunningObservationNorm`,
+``InitTracker``.
 """
 
 from areapo_torchrl.transforms.angle_encoding import AngleEncoding
@@ -15,6 +16,7 @@ from areapo_torchrl.transforms.random_truncation import (
     BernoulliTruncation,
 )
 from areapo_torchrl.transforms.uptime_bonus import UptimeBonus
+from areapo_torchrl.transforms.velocity_limit import HARDWARE_VELOCITY_LIMIT, VelocityLimit, velocity_violation
 from areapo_torchrl.transforms.velocity_normalization import (
     MAX_VELOCITY_V2,
     MAX_VELOCITY_V3,
@@ -22,6 +24,7 @@ from areapo_torchrl.transforms.velocity_normalization import (
 )
 
 __all__ = [
+    "HARDWARE_VELOCITY_LIMIT",
     "MAX_VELOCITY_V2",
     "MAX_VELOCITY_V3",
     "P_TRUNC_ICRA2025",
@@ -34,6 +37,8 @@ __all__ = [
     "QuadraticCostReward",
     "RunningObservationNorm",
     "UptimeBonus",
+    "VelocityLimit",
     "VelocityNormalization",
     "resolve_reset_std",
+    "velocity_violation",
 ]

@@ -1,5 +1,6 @@
 # ICRA 2025 training MDP (Table I and the text of shared/spec/paper_icra2025_report.tex; §7.2 of areapo.md).
 name: icra2025
+plant: null               # plant preset; null = the robot's (robot.plant: the simulation plant model 1.1)
 dt: 0.01                  # training step [s]: the report does not give it; the published 2024 code trains at 0.01
 integrator: rk4           # as the 2024 code (§7.1)
 reset_mean: [0.0, 0.0, 0.0, 0.0]   # s0 = hanging down, at rest (§9 item 3)
@@ -15,6 +16,12 @@ reward:                   # r = −α [(s−g)ᵀ Q (s−g) + R·τ²], angle er
   uptime_bonus: 0.0       # b: r += b·1[y_ee > h·(l1 + l2)], the score's "up" (UptimeBonus); 0 = off (report)
   uptime_height: 0.9      # h: the RealAI score's goal height, 0.45 m for design C.1
 encoding: realaigym       # wrapped angles (q mod 2π − π)/π and normalised velocities (report "state"); or trig
+passive_torque_limit: 0.0 # τ_p [N m]: 0 = one action, on the actuated joint; > 0 = one action per joint, the passive
+                          #   joint's motor up to τ_p (the hardware controllers: 0.5)
+velocity_limit:           # the hardware protocol's limit on |q̇| as a training signal (VelocityLimit); off here
+  limit: null             # v̄ [rad/s]: a step to max|q̇| > v̄ is a violation; null = no limit
+  terminate: true         # a violation sets terminated (not bootstrapped) and done
+  penalty: 0.0            # c: r −= c on a violation
 max_velocity: 30.0        # velocity normalisation v_max [rad/s]: the v3 (ICRA 2025) controllers use 30
 normalize_observations: true   # running mean/var normalisation of the observation (SB3 VecNormalize, §9 item 10)
 obs_norm_eps: 1.0e-8      # VecNormalize epsilon

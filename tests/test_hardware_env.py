@@ -1,0 +1,164 @@
+"""The hardware-stage training env: one action per joint (passive torque limit), the VelocityLimit transform and the
+env=hardware2025 preset."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from tensordict import TensorDict
+from torchrl.envs import TransformedEnv
+from torchrl.envs.utils import check_env_specs
+
+from areapo_torchrl.envs import DoublePendulumEnv, PlantParams, make_training_env
+from areapo_torchrl.training.builders import env_kwargs, make_actor_critic, make_env
+from areapo_torchrl.training.config_validation import ConfigError, validate_config
+from areapo_torchrl.transforms import VelocityLimit
+
+CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
+
+
+def compose_config(overrides: list[str]):
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        return compose("train", overrides=overrides)
+
+
+# ------------------------------------------------------------------------------------ passive torque limit
+@pytest.mark.parametrize("robot, limits", [("acrobot", (0.5, 6.0)), ("pendubot", (6.0, 0.5))])
+def test_passive_torque_limit_gives_one_action_per_joint(robot, limits):
+    env = DoublePendulumEnv(robot, "design_C.1/model_1.0", batch_size=(3,), passive_torque_limit=0.5, seed=0)
+    check_env_specs(env)
+    assert env.action_spec.shape == (3, 2) and env.action_joints == (0, 1)
+    assert env.torque_limit == limits
+    action = torch.tensor([[1.0, 1.0], [-0.5, 0.25], [0.0, -1.0]])
+    assert torch.equal(env.joint_torque(action), action * torch.tensor(limits))
+    td = env.reset()
+    out = env.step(td.set("action", action))["next"]
+    assert torch.equal(out["applied_torque"], action * torch.tensor(limits))
+
+
+def test_zero_passive_torque_limit_keeps_one_action():
+    env = DoublePendulumEnv("acrobot", batch_size=(2,), passive_torque_limit=0.0, seed=0)
+    assert env.action_spec.shape == (2, 1) and env.torque_limit == (6.0,)
+    assert torch.equal(env.joint_torque(torch.tensor([[0.5], [-1.0]])), torch.tensor([[0.0, 3.0], [0.0, -6.0]]))
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"passive_torque_limit": -0.1}, "passive_torque_limit must be a finite number >= 0"),
+        ({"passive_torque_limit": float("nan")}, "passive_torque_limit must be a finite number >= 0"),
+        ({"passive_torque_limit": 7.0}, "<= the plant's limit on the passive joint"),
+        ({"passive_torque_limit": 0.5, "action_mode": "joint_torque"}, "needs action_mode='normalized'"),
+        ({"passive_torque_limit": 0.5, "robot": "double_pendulum"}, "robot 'acrobot' or 'pendubot'"),
+    ],
+)
+def test_passive_torque_limit_bad_input(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        DoublePendulumEnv(**{"robot": "acrobot", **kwargs})
+
+
+# --------------------------------------------------------------------------------------------- velocity limit
+def _limit_env(**kwargs) -> TransformedEnv:
+    """A base env whose state we set, then one VelocityLimit (reward entry added by a constant-reward stand-in)."""
+    return TransformedEnv(DoublePendulumEnv("acrobot", batch_size=(3,), seed=0), VelocityLimit(20.0, **kwargs))
+
+
+def _step_from(env: TransformedEnv, velocities) -> TensorDict:
+    state = torch.tensor([[0.0, 0.0, *v] for v in velocities])
+    td = env.reset(TensorDict({"state": state}, batch_size=[3]), set_state=True)
+    return env.step(td.set("action", torch.zeros(3, 1)))["next"]
+
+
+def test_velocity_limit_terminates_and_penalises_only_violating_rows():
+    # free fall for one 2 ms step barely changes q̇: rows 1 (|q̇1| = 25) and 2 (q̇2 = −21) violate, row 0 (19.9) not
+    out = _step_from(_limit_env(terminate=True, penalty=10.0), [(19.9, 0.0), (-25.0, 0.0), (0.0, -21.0)])
+    assert out["terminated"].squeeze(-1).tolist() == [False, True, True]
+    assert out["done"].squeeze(-1).tolist() == [False, True, True]
+    assert not out["truncated"].any()
+    assert out["reward"].squeeze(-1).tolist() == [0.0, -10.0, -10.0]
+
+
+def test_velocity_limit_penalty_only_leaves_episodes_running():
+    out = _step_from(_limit_env(terminate=False, penalty=2.5), [(0.0, 0.0), (30.0, 0.0), (0.0, 0.0)])
+    assert not out["done"].any() and not out["terminated"].any()
+    assert out["reward"].squeeze(-1).tolist() == [0.0, -2.5, 0.0]
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"limit": 0.0}, "velocity limit must be a finite number > 0"),
+        ({"limit": float("inf")}, "velocity limit must be a finite number > 0"),
+        ({"penalty": -1.0}, "penalty must be a finite number >= 0"),
+        ({"terminate": False, "penalty": 0.0}, "does nothing"),
+    ],
+)
+def test_velocity_limit_bad_input(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        VelocityLimit(**kwargs)
+
+
+def test_training_env_with_velocity_limit_passes_specs_and_resets_terminated_rows():
+    env = make_training_env(
+        "pendubot", 16, plant="design_C.1/model_1.0", passive_torque_limit=0.5, velocity_limit=20.0,
+        velocity_limit_penalty=1.0, encoding="trig", max_velocity=25.0, seed=3,
+    )
+    check_env_specs(env)
+    assert env.action_spec.shape == (16, 2)
+    # bang-bang on both joints spins the pendubot past 20 rad/s within 3 s
+    policy = lambda td: td.set("action", torch.ones(16, 2))  # noqa: E731
+    td = env.rollout(300, policy, break_when_any_done=False)
+    terminated = td["next", "terminated"]
+    assert terminated.any()
+    speed = td["next", "state"][..., 2:].abs().amax(-1, keepdim=True)
+    assert torch.equal(terminated, speed > 20.0)
+    # the step after a termination starts a new episode (the reset state, not the violating one)
+    b, t = terminated.squeeze(-1).nonzero()[0].tolist()
+    if t + 1 < td.shape[1]:
+        assert td["is_init"][b, t + 1]
+
+
+# ------------------------------------------------------------------------------------------ the preset
+@pytest.mark.parametrize("robot, vmax, limits", [("acrobot", 20.0, (0.5, 6.0)), ("pendubot", 25.0, (6.0, 0.5))])
+def test_hardware2025_preset(robot, vmax, limits):
+    cfg = validate_config(compose_config(["env=hardware2025", f"robot={robot}", "algo=hardware2025"]))
+    kwargs = env_kwargs(cfg)
+    assert kwargs["plant"] == "design_C.1/model_1.0" and kwargs["max_velocity"] == vmax
+    assert kwargs["encoding"] == "trig" and kwargs["passive_torque_limit"] == 0.5
+    assert (kwargs["velocity_limit"], kwargs["velocity_limit_terminate"]) == (20.0, True)
+    env = make_env(cfg, num_envs=4)
+    check_env_specs(env)
+    assert env.base_env.plant == PlantParams.from_preset("design_C.1/model_1.0")
+    assert env.base_env.torque_limit == limits
+    actor, _ = make_actor_critic(cfg, env)
+    td = actor(env.reset())
+    assert td["action"].shape == (4, 2)
+
+
+def test_other_presets_keep_the_simulation_env():
+    kwargs = env_kwargs(compose_config(["env=icra2025_trig"]))
+    assert kwargs["plant"] == "design_C.1/model_1.1" and kwargs["passive_torque_limit"] == 0.0
+    assert kwargs["velocity_limit"] is None
+
+
+@pytest.mark.parametrize(
+    "override, field",
+    [
+        ("env.plant=model_9", "env.plant"),
+        ("env.passive_torque_limit=-0.5", "env.passive_torque_limit"),
+        ("env.velocity_limit.limit=0", "env.velocity_limit.limit"),
+        ("env.velocity_limit.penalty=-1", "env.velocity_limit.penalty"),
+    ],
+)
+def test_hardware_fields_are_validated(override, field):
+    with pytest.raises(ConfigError, match=field):
+        validate_config(compose_config(["env=hardware2025", override]))
+
+
+def test_velocity_limit_that_does_nothing_is_rejected():
+    cfg = compose_config(["env=hardware2025", "env.velocity_limit.terminate=false", "env.velocity_limit.penalty=0"])
+    with pytest.raises(ConfigError, match="does nothing"):
+        validate_config(cfg)
