@@ -3,9 +3,16 @@
 A **policy bundle** is the plain dict a deployed controller needs (format_version 1)::
 
     {"format_version": 1, "robot": "acrobot" | "pendubot", "encoding": "realaigym" | "trig",
-     "max_velocity": float, "max_torque": float,
+     "max_velocity": float, "max_torque": float, "torque_limits": [τ1_max, τ2_max],
      "network": PolicyNetwork.config(), "state_dict": PolicyNetwork.state_dict(),
      "obs_norm": None | {"mean": Tensor[D], "var": Tensor[D], "count": float, "eps": float, "clip": float}}
+
+The deterministic torque is ``τ = torque_limits · tanh(μ(o))`` [N m]. A network with one output (``action_dim`` 1)
+drives the robot's actuated joint only, so its ``torque_limits`` are ``[0, max_torque]`` (acrobot) or
+``[max_torque, 0]`` (pendubot); a network with two outputs drives both joints, each with its own limit (e.g. the
+hardware-stage ``[0.5, 6]``: the passive joint's motor gets at most 0.5 N m). ``max_torque`` is
+``max(torque_limits)``. ``torque_limits`` is optional on reading: bundles written before it existed are one-output
+bundles, and theirs follow from ``robot`` and ``max_torque``.
 
 A **shipped policy file** (``areapo_torchrl/pretrained/<robot>.pt``, written by :func:`export_policy`) is
 ``{"format_version": 1, "kind": "areapo_torchrl.pretrained_policy", "policy": bundle, "training": {...},
@@ -25,10 +32,11 @@ with ``torch.load(..., weights_only=True)``: nothing in a checkpoint can execute
 
 from __future__ import annotations
 
+import math
 import os
 import random
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +44,7 @@ import numpy as np
 import torch
 
 from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS as ROBOTS
+from areapo_torchrl.robots import actuated_joint
 
 CHECKPOINT_FORMAT_VERSION = 1
 POLICY_BUNDLE_FORMAT_VERSION = 1
@@ -54,6 +63,8 @@ POLICY_BUNDLE_KEYS = (
     "state_dict",
     "obs_norm",
 )
+#: written by :func:`make_policy_bundle` since per-joint limits exist; optional on reading (older bundles lack it)
+OPTIONAL_POLICY_BUNDLE_KEYS = ("torque_limits",)
 OBS_NORM_KEYS = ("mean", "var", "count", "eps", "clip")
 CHECKPOINT_KEYS = (
     "format_version",
@@ -79,6 +90,7 @@ __all__ = [
     "PRETRAINED_KIND",
     "CheckpointError",
     "atomic_torch_save",
+    "bundle_torque_limits",
     "capture_global_rng_state",
     "export_policy",
     "load_checkpoint",
@@ -100,21 +112,33 @@ def make_policy_bundle(
     robot: str,
     encoding: str,
     max_velocity: float,
-    max_torque: float,
+    max_torque: float | None = None,
+    torque_limits: Sequence[float] | None = None,
     obs_norm: Mapping[str, Any] | None,
 ) -> dict[str, Any]:
     """The deployable policy bundle (module docstring) of a ``PolicyNetwork`` and its observation statistics.
 
-    Tensors are detached CPU copies, so the bundle stays valid while training goes on.
+    Give ``max_torque`` (one-output network: the actuated joint's limit) or ``torque_limits`` (per joint, N m;
+    what a two-output network needs), or both where they agree. Tensors are detached CPU copies, so the bundle
+    stays valid while training goes on.
     """
     if not hasattr(network, "config"):
         raise TypeError(f"network must be a PolicyNetwork (with .config()), got {type(network).__name__}")
+    if max_torque is None and torque_limits is None:
+        raise CheckpointError("a policy bundle needs max_torque or torque_limits")
+    if torque_limits is None:
+        if robot not in ROBOTS:
+            raise CheckpointError(f"robot must be one of {ROBOTS}, got {robot!r}")
+        torque_limits = [0.0, 0.0]
+        torque_limits[actuated_joint(robot)] = float(max_torque)
+    limits = [float(x) for x in torque_limits]
     bundle = {
         "format_version": POLICY_BUNDLE_FORMAT_VERSION,
         "robot": robot,
         "encoding": encoding,
         "max_velocity": float(max_velocity),
-        "max_torque": float(max_torque),
+        "max_torque": float(max(limits) if max_torque is None else max_torque),
+        "torque_limits": limits,
         "network": dict(network.config()),
         "state_dict": {k: v.detach().cpu().clone() for k, v in network.state_dict().items()},
         "obs_norm": None if obs_norm is None else _obs_norm_entry(obs_norm),
@@ -157,7 +181,53 @@ def validate_policy_bundle(bundle: Any, source: str = "policy bundle") -> dict[s
         missing = [k for k in OBS_NORM_KEYS if k not in bundle["obs_norm"]]
         if missing:
             raise CheckpointError(f"{source}: policy bundle obs_norm is missing keys {missing}")
+    bundle_torque_limits(bundle, source)
     return dict(bundle)
+
+
+def bundle_torque_limits(bundle: Mapping[str, Any], source: str = "policy bundle") -> tuple[float, float]:
+    """The per-joint limits ``(τ1_max, τ2_max)`` [N m] of ``τ = torque_limits · tanh(μ)`` (module docstring).
+
+    A bundle without ``"torque_limits"`` (written before they existed) is a one-output bundle: ``max_torque`` on
+    the robot's actuated joint, 0 on the other. Raises :class:`CheckpointError` for limits that are not two
+    finite numbers ≥ 0 with one > 0, that disagree with ``max_torque``, a one-output network whose limits drive
+    the passive joint, or a network with neither 1 nor 2 outputs.
+    """
+    action_dim = bundle["network"].get("action_dim", 1)
+    if action_dim not in (1, 2):
+        raise CheckpointError(
+            f"{source}: the policy network has action_dim={action_dim!r}; allowed: 1 (the actuated joint) or 2 "
+            "(one action per joint)"
+        )
+    max_torque = bundle["max_torque"]
+    if isinstance(max_torque, bool) or not isinstance(max_torque, (int, float)) or not 0 < max_torque < math.inf:
+        raise CheckpointError(f"{source}: max_torque must be a finite number > 0 (N m), got {max_torque!r}")
+    joint = actuated_joint(bundle["robot"])
+    raw = bundle.get("torque_limits")
+    if raw is None:
+        if action_dim != 1:
+            raise CheckpointError(
+                f"{source}: a network with {action_dim} outputs needs 'torque_limits' (one limit per joint, N m)"
+            )
+        limits = [0.0, 0.0]
+        limits[joint] = float(max_torque)
+        return limits[0], limits[1]
+    try:
+        limits = [float(x) for x in raw]
+    except (TypeError, ValueError):
+        raise CheckpointError(f"{source}: torque_limits must be 2 numbers (N m per joint), got {raw!r}") from None
+    if len(limits) != 2 or not all(0 <= x < math.inf for x in limits) or max(limits) <= 0:
+        raise CheckpointError(
+            f"{source}: torque_limits must be 2 finite numbers >= 0 (N m per joint, one > 0), got {raw!r}"
+        )
+    if not math.isclose(max(limits), float(max_torque), rel_tol=1e-9):
+        raise CheckpointError(f"{source}: max_torque {max_torque!r} is not max(torque_limits) = {max(limits)!r}")
+    if action_dim == 1 and limits[1 - joint] != 0:
+        raise CheckpointError(
+            f"{source}: a one-output {bundle['robot']} network drives joint {joint + 1} only, but torque_limits "
+            f"{limits} give joint {2 - joint} a torque; use a two-output network or set that limit to 0"
+        )
+    return limits[0], limits[1]
 
 
 # --------------------------------------------------------------------------------------------- RNG states

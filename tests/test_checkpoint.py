@@ -170,7 +170,7 @@ def test_policy_bundle_has_the_documented_keys_and_copies_tensors():
     torch.manual_seed(0)
     net = PolicyNetwork(4, hidden_sizes=(8, 8))
     bundle = make_policy_bundle(net, robot="acrobot", encoding="trig", max_velocity=20.0, max_torque=6.0, obs_norm=None)
-    assert set(bundle) == set(POLICY_BUNDLE_KEYS)
+    assert set(bundle) == set(POLICY_BUNDLE_KEYS) | {"torque_limits"}
     with torch.no_grad():
         net.mean.weight.add_(1.0)  # training goes on: the bundle must not change
     assert not torch.equal(bundle["state_dict"]["mean.weight"], net.mean.weight)

@@ -98,10 +98,12 @@ def test_bundle_round_trip_through_checkpoints(reference_dir, tmp_path):
         "encoding",
         "max_velocity",
         "max_torque",
+        "torque_limits",
         "network",
         "state_dict",
         "obs_norm",
     }
+    assert bundle["torque_limits"] == [0.0, 6.0]
     assert list(bundle["state_dict"]) == [
         "trunk.0.weight",
         "trunk.0.bias",

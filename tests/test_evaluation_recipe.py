@@ -81,6 +81,15 @@ def test_bad_policy_spec_exits_with_a_clear_message(tmp_path, capsys):
     assert not (tmp_path / "r.json").exists()
 
 
+def test_a_policy_file_that_is_no_npz_exits_with_its_name(tmp_path, capsys):
+    bad = tmp_path / "policy.npz"
+    bad.write_bytes(b"\x80\x04 a pickle or anything else")
+    assert _run_in_process([f"output={tmp_path}/r.json", f"policy={bad}"]) == 2
+    err = capsys.readouterr().err
+    assert f"cannot read {bad}" in err and "policy=<file> must be a released AR-EAPO policy (*.npz" in err
+    assert not (tmp_path / "r.json").exists()
+
+
 def test_non_finite_result_exits_non_zero_but_writes_the_results(tmp_path, capsys):
     network = PolicyNetwork(4, 1, (8, 8))
     with torch.no_grad():

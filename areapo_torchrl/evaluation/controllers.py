@@ -5,13 +5,18 @@ A policy controller is the deterministic AR-EAPO controller of spec §5.2, run f
 
     o = encode_observation(x, encoding, v_max);  o = clip((o − μ)/sqrt(σ² + ε), ±clip)  (if normalised)
     a = tanh(μ_π(o))                                   (float32 network; observation maths in float64)
-    τ = max_torque·a on the actuated joint (acrobot: joint 2, pendubot: joint 1), 0 on the other.
+    τ = torque_limits · a                              (per joint, N m)
+
+A one-output network drives the actuated joint (acrobot: joint 2, pendubot: joint 1): ``torque_limits`` is
+``max_torque`` there and 0 on the other joint. A two-output network (the authors' hardware-stage weights) drives
+both joints, each with its own limit, e.g. ``[0.5, 6]`` N m for the acrobot: the passive joint's motor gets a small
+torque (friction compensation, allowed on the robot).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +25,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from areapo_torchrl.checkpoint import make_policy_bundle, validate_policy_bundle
+from areapo_torchrl.checkpoint import bundle_torque_limits, make_policy_bundle, validate_policy_bundle
 from areapo_torchrl.envs.dynamics import PlantParams
 from areapo_torchrl.modules.networks import PolicyNetwork
 from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS, actuated_joint
@@ -41,8 +46,20 @@ ROBOTS: tuple[str, ...] = AI_OLYMPICS_ROBOTS
 #: index of the actuated joint: the acrobot drives the elbow (joint 2), the pendubot the shoulder (joint 1)
 ACTUATED_JOINT: dict[str, int] = {robot: actuated_joint(robot) for robot in ROBOTS}
 PRETRAINED_DIR = Path(__file__).resolve().parents[1] / "pretrained"
-# released npz key prefix -> PolicyNetwork submodule
-_RELEASED_KEYS = {"actor.0.": "trunk.0.", "actor.2.": "trunk.2.", "actor.mean.": "mean.", "actor.std.": "std."}
+# released npz key prefix -> PolicyNetwork submodule (v2/v3 name the std head "actor.std", the hardware weights
+# "actor.log_std"; the deterministic controller does not use it)
+_RELEASED_KEYS = {
+    "actor.0.": "trunk.0.",
+    "actor.2.": "trunk.2.",
+    "actor.mean.": "mean.",
+    "actor.std.": "std.",
+    "actor.log_std.": "std.",
+}
+#: what a ``policy=<file>`` may be, for error messages
+POLICY_FILE_KINDS = (
+    "a released AR-EAPO policy (*.npz of named arrays, as the authors' converted v2/v3/v3hw weights) or a torch "
+    "checkpoint / shipped policy file holding a policy bundle under 'policy' (*.pt)"
+)
 
 
 # activations the policy's fast path applies in place to the fresh Linear output (other layer types are called)
@@ -78,10 +95,36 @@ def check_robot(robot: str) -> str:
     return robot
 
 
-def _torque_vector(robot: str, max_torque: float) -> torch.Tensor:
-    vector = torch.zeros(2, dtype=torch.float64)
-    vector[ACTUATED_JOINT[check_robot(robot)]] = max_torque
-    return vector
+def _torque_limits(
+    robot: str, action_dim: int, max_torque: float | None, torque_limits: Sequence[float] | None
+) -> torch.Tensor:
+    """The per-joint limits [2] of ``τ = limits · a`` (module docstring), checked against the network's outputs."""
+    joint = ACTUATED_JOINT[check_robot(robot)]
+    if action_dim not in (1, 2):
+        raise ValueError(
+            f"a policy controller needs a network with 1 output (the actuated joint) or 2 (one per joint), "
+            f"got action_dim={action_dim}"
+        )
+    if torque_limits is None:
+        if action_dim == 2:
+            raise ValueError("a two-output policy needs torque_limits (one limit per joint, N m)")
+        max_torque = 6.0 if max_torque is None else max_torque
+        if not (isinstance(max_torque, (int, float)) and math.isfinite(max_torque) and max_torque > 0):
+            raise ValueError(f"max_torque must be a finite number > 0, got {max_torque!r}")
+        limits = torch.zeros(2, dtype=torch.float64)
+        limits[joint] = float(max_torque)
+        return limits
+    limits = _float64_vector(torque_limits)
+    if limits.numel() != 2 or not bool(torch.isfinite(limits).all()) or bool((limits < 0).any()) or limits.max() <= 0:
+        raise ValueError(f"torque_limits must be 2 finite numbers >= 0 (N m per joint, one > 0), got {torque_limits!r}")
+    if max_torque is not None and not math.isclose(float(limits.max()), float(max_torque), rel_tol=1e-9):
+        raise ValueError(f"max_torque={max_torque!r} disagrees with max(torque_limits)={float(limits.max())!r}")
+    if action_dim == 1 and limits[1 - joint] != 0:
+        raise ValueError(
+            f"a one-output {robot} policy drives joint {joint + 1} only, but torque_limits={limits.tolist()} give "
+            f"joint {2 - joint} a torque"
+        )
+    return limits
 
 
 class ZeroController(nn.Module):
@@ -97,11 +140,16 @@ class PolicyController(nn.Module):
     Args:
         network: the actor; its dtype (float32 for the released weights) sets the precision of the MLP (the
             observation is computed in the state's dtype and cast to it).
-        robot: ``"acrobot"`` or ``"pendubot"``; which joint receives ``max_torque·a``.
+        robot: ``"acrobot"`` or ``"pendubot"``; which joint a one-output network drives.
         encoding: angle encoding of the observation (``"realaigym"`` or ``"trig"``).
         max_velocity: ``v_max`` of the velocity normalisation [rad/s].
-        max_torque: torque at ``a = ±1`` [N m].
+        max_torque: a one-output network's torque at ``a = ±1`` [N m] (default 6; with ``torque_limits``, it
+            must be their maximum).
+        torque_limits: per-joint torque at ``a = ±1`` [N m], ``τ = torque_limits · a``; required for a two-output
+            network; for a one-output network, 0 on the passive joint.
         obs_norm: ``None`` or ``{"mean", "var", "eps", "clip"[, "count"]}`` running-statistics normalisation.
+
+    Attributes: ``torque_limits`` (float64 [2] buffer), ``max_torque`` (their maximum), ``action_dim`` (1 or 2).
     """
 
     def __init__(
@@ -111,7 +159,8 @@ class PolicyController(nn.Module):
         *,
         encoding: str = "realaigym",
         max_velocity: float = 30.0,
-        max_torque: float = 6.0,
+        max_torque: float | None = None,
+        torque_limits: Sequence[float] | torch.Tensor | None = None,
         obs_norm: Mapping[str, Any] | None = None,
     ) -> None:
         super().__init__()
@@ -124,17 +173,16 @@ class PolicyController(nn.Module):
                 f"the network takes {network.obs_dim} inputs, but encoding {encoding!r} gives "
                 f"{observation_dim(encoding)}"
             )
-        if network.action_dim != 1:
-            raise ValueError(f"a policy controller needs a 1-dimensional action, got action_dim={network.action_dim}")
-        for name, value in (("max_velocity", max_velocity), ("max_torque", max_torque)):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        if not (isinstance(max_velocity, (int, float)) and math.isfinite(max_velocity) and max_velocity > 0):
+            raise ValueError(f"max_velocity must be a finite number > 0, got {max_velocity!r}")
+        limits = _torque_limits(robot, network.action_dim, max_torque, torque_limits)
         self.network = network.eval()
         self.robot = check_robot(robot)
         self.encoding = encoding
         self.max_velocity = float(max_velocity)
-        self.max_torque = float(max_torque)
-        self.register_buffer("torque_vector", _torque_vector(robot, self.max_torque))
+        self.action_dim = network.action_dim
+        self.max_torque = float(limits.max())
+        self.register_buffer("torque_limits", limits)
         self.normalize = obs_norm is not None
         if obs_norm is not None:
             missing = {"mean", "var", "eps", "clip"} - set(obs_norm)
@@ -162,7 +210,7 @@ class PolicyController(nn.Module):
         if self._layers is None:
             self._layers = _flatten_mlp(self.network)
         action = self.deterministic_action(self.observation(state).to(self._layers[0][0].dtype))
-        return action.to(state.dtype) * self.torque_vector.to(state.dtype)
+        return action.to(state.dtype) * self.torque_limits.to(state.dtype)  # [N, 1 or 2] · [2]
 
     def observation(self, state: torch.Tensor) -> torch.Tensor:
         """The (normalised) observation [..., D] of ``state`` [..., 4], in the state's dtype.
@@ -211,6 +259,7 @@ class PolicyController(nn.Module):
             encoding=bundle["encoding"],
             max_velocity=float(bundle["max_velocity"]),
             max_torque=float(bundle["max_torque"]),
+            torque_limits=bundle_torque_limits(bundle),
             obs_norm=bundle["obs_norm"],
         )
 
@@ -231,19 +280,23 @@ class PolicyController(nn.Module):
             encoding=self.encoding,
             max_velocity=self.max_velocity,
             max_torque=self.max_torque,
+            torque_limits=self.torque_limits.tolist(),
             obs_norm=obs_norm,
         )
 
     @classmethod
     def from_released(cls, path: str | Path, robot: str) -> PolicyController:
-        """From the authors' released weights in ``shared/reference/policies/*.npz`` format (v2 and v3)."""
+        """From the authors' released weights in ``shared/reference/policies/*.npz`` format: v2 and v3 (one
+        output, ``max_torque`` on the actuated joint) and the hardware-stage v3hw (two outputs, per-joint
+        ``torque_limits``, std head ``actor.log_std``, ``max_velocity`` 20 / 25)."""
         check_robot(robot)
-        with np.load(path) as data:
-            arrays = {k: data[k] for k in data.files}
+        arrays = _read_npz(path)
         required = ["actor.0.weight", "actor.mean.weight", "obs_norm.mean", "max_velocity", "actuated_joint"]
         missing = [k for k in required if k not in arrays]
         if missing:
-            raise ValueError(f"{path} is no released AR-EAPO policy: it lacks {missing}")
+            raise ValueError(
+                f"{path} is no released AR-EAPO policy: it lacks {missing}; policy=<file> must be {POLICY_FILE_KINDS}"
+            )
         joint = int(arrays["actuated_joint"])
         if joint != ACTUATED_JOINT[robot]:
             owner = next(r for r, j in ACTUATED_JOINT.items() if j == joint)
@@ -254,18 +307,37 @@ class PolicyController(nn.Module):
                 if key.startswith(prefix):
                     state_dict[target + key[len(prefix) :]] = torch.from_numpy(value)
         hidden = [state_dict[f"trunk.{i}.weight"].shape[0] for i in (0, 2)]
-        network = PolicyNetwork(state_dict["trunk.0.weight"].shape[1], 1, hidden, "relu")
+        action_dim = state_dict["mean.weight"].shape[0]
+        network = PolicyNetwork(state_dict["trunk.0.weight"].shape[1], action_dim, hidden, "relu")
         network.load_state_dict(state_dict)
         network.to(state_dict["trunk.0.weight"].dtype)
         obs_norm = {k: arrays[f"obs_norm.{k}"] for k in ("mean", "var", "eps", "clip")}
+        torque_limits = arrays.get("torque_limits")
         return cls(
             network,
             robot,
             encoding="realaigym",
             max_velocity=float(arrays["max_velocity"]),
-            max_torque=float(arrays["max_torque"]),
+            max_torque=float(arrays["max_torque"]) if torque_limits is None else None,
+            torque_limits=torque_limits,
             obs_norm=obs_norm,
         )
+
+
+def _read_npz(path: str | Path) -> dict[str, np.ndarray]:
+    """The arrays of an ``*.npz`` file (no pickles), or a ValueError naming the file and what is allowed."""
+    try:
+        data = np.load(path, allow_pickle=False)
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise ValueError(f"it holds one {type(data).__name__}, not an archive of named arrays")
+        with data:
+            return {k: data[k] for k in data.files}
+    except Exception as error:  # numpy raises ValueError, OSError, zipfile.BadZipFile, EOFError, ... here
+        # numpy's own text for a pickle suggests loading it unsafely: say what it is instead
+        reason = "it holds pickled data, which is never loaded" if "pickled" in str(error) else str(error)
+        raise ValueError(
+            f"cannot read {path} as a released policy ({reason}); policy=<file> must be {POLICY_FILE_KINDS}"
+        ) from None
 
 
 def available_pretrained() -> list[str]:
@@ -277,7 +349,9 @@ def _bundle_from_file(path: Path) -> Mapping[str, Any]:
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as error:  # torch raises several types for a file that is no torch checkpoint
-        raise ValueError(f"cannot read {path} as a torch checkpoint: {error}") from None
+        raise ValueError(
+            f"cannot read {path} as a torch checkpoint ({error}); policy=<file> must be {POLICY_FILE_KINDS}"
+        ) from None
     if isinstance(data, Mapping) and "policy" in data:
         return data["policy"]
     if isinstance(data, Mapping) and "state_dict" in data and "network" in data:
@@ -303,7 +377,8 @@ def load_controller(
 
     ``spec`` is one of: ``"zero"``; ``"lqr"`` (LQR around the upright of ``plant``, see :mod:`.lqr`);
     ``"pretrained:<robot>"`` (``areapo_torchrl/pretrained/<robot>.pt``); a path to released weights (``*.npz``,
-    v2/v3); a path to a checkpoint holding a policy bundle under key ``"policy"``; or a policy bundle dict.
+    v2/v3 and the hardware-stage v3hw); a path to a checkpoint holding a policy bundle under key ``"policy"``; or a
+    policy bundle dict. A file that is neither gives a ValueError naming it and the allowed kinds.
     """
     check_robot(robot)
     if isinstance(spec, Mapping):

@@ -126,24 +126,27 @@ def env_generators(env: EnvBase) -> dict[str, torch.Generator]:
     return found
 
 
-def _max_torque(env: EnvBase) -> float:
-    limits = env.base_env.torque_limit
-    if len(set(limits)) != 1:
-        raise ValueError(f"the policy bundle needs one torque limit, the env has {limits}")
-    return float(limits[0])
+def _torque_limits(env: EnvBase) -> list[float]:
+    """Per-joint limits ``[τ1_max, τ2_max]`` of the env's normalised action, ``τ = limits · a`` (0 on a joint no
+    action entry drives): ``[0, 6]`` for the one-action acrobot, ``[0.5, 6]`` with one action per joint."""
+    base = env.base_env
+    limits = [0.0, 0.0]
+    for joint, limit in zip(getattr(base, "action_joints", base.actuated_joints), base.torque_limit):
+        limits[joint] = float(limit)
+    return limits
 
 
 def policy_bundle(cfg: DictConfig, actor: ProbabilisticActor, env: EnvBase) -> dict[str, Any]:
-    """The deployable policy bundle (:mod:`areapo_torchrl.checkpoint`): network, encoding, v_max, torque limit,
-    and the statistics of ``env``'s normaliser (for ``collector=multi_sync`` the caller first pulls worker 0's
-    into it)."""
+    """The deployable policy bundle (:mod:`areapo_torchrl.checkpoint`): network, encoding, v_max, per-joint torque
+    limits, and the statistics of ``env``'s normaliser (for ``collector=multi_sync`` the caller first pulls worker
+    0's into it)."""
     norm = observation_normalizer(env)
     return make_policy_bundle(
         policy_network(actor),
         robot=cfg.robot.name,
         encoding=cfg.env.encoding,
         max_velocity=float(cfg.env.max_velocity),
-        max_torque=_max_torque(env),
+        torque_limits=_torque_limits(env),
         obs_norm=None if norm is None else norm.export_statistics(),
     )
 
