@@ -128,7 +128,7 @@ def test_hardware2025_preset(robot, vmax, limits):
     kwargs = env_kwargs(cfg)
     assert kwargs["plant"] == "design_C.1/model_1.0" and kwargs["max_velocity"] == vmax
     assert kwargs["encoding"] == "trig" and kwargs["passive_torque_limit"] == 0.5
-    assert (kwargs["velocity_limit"], kwargs["velocity_limit_terminate"]) == (20.0, True)
+    assert (kwargs["velocity_limit"], kwargs["velocity_limit_terminate"], kwargs["substeps"]) == (20.0, True, 5)
     env = make_env(cfg, num_envs=4)
     check_env_specs(env)
     assert env.base_env.plant == PlantParams.from_preset("design_C.1/model_1.0")
@@ -162,3 +162,50 @@ def test_velocity_limit_that_does_nothing_is_rejected():
     cfg = compose_config(["env=hardware2025", "env.velocity_limit.terminate=false", "env.velocity_limit.penalty=0"])
     with pytest.raises(ConfigError, match="does nothing"):
         validate_config(cfg)
+
+
+# ---------------------------------------------------------------------------------- friction and substeps
+def _set_and_step(env: DoublePendulumEnv, state: torch.Tensor, action: torch.Tensor, steps: int) -> torch.Tensor:
+    td = env.reset(TensorDict({"state": state}, batch_size=env.batch_size), set_state=True)
+    for _ in range(steps):
+        td = env.step(td.set("action", action))["next"]
+    return td["state"]
+
+
+def test_substeps_equal_repeated_short_steps_bit_for_bit():
+    x0 = torch.tensor([[0.5, -0.3, 0.05, -0.05], [3.1426, 0.0, 0.0, 0.0], [1.0, 2.0, 3.0, -4.0]], dtype=torch.float64)
+    action = torch.tensor([[0.3, -0.2], [0.0, 0.0], [1.0, -1.0]], dtype=torch.float64)
+    kw = {"batch_size": (3,), "dtype": torch.float64, "passive_torque_limit": 0.5}
+    coarse = DoublePendulumEnv("acrobot", "design_C.1/model_1.0", dt=0.01, substeps=5, **kw)
+    fine = DoublePendulumEnv("acrobot", "design_C.1/model_1.0", dt=0.002, **kw)
+    assert torch.equal(_set_and_step(coarse, x0, action, 3), _set_and_step(fine, x0, action, 15))
+
+
+def test_coulomb_friction_stops_slow_motion_only_with_substeps():
+    # gravity-compensated (both joints driven by −G(q0)), starting at q̇ = (0.05, −0.05): the friction torque
+    # cf·arctan(100 q̇) should stop the joints within 0.1 s, as in the 2 ms evaluation plant. One RK4 step of
+    # 10 ms is unstable on that term near q̇ = 0 (λ·dt ≈ 11 > 2.8) and slides on at |q̇| ≈ 0.02-0.03 rad/s.
+    from areapo_torchrl.envs.dynamics import gravity_vector
+
+    plant = PlantParams.from_preset("design_C.1/model_1.0")
+    x0 = torch.tensor([[0.5, -0.3, 0.05, -0.05]], dtype=torch.float64)
+    torque = -gravity_vector(x0[:, :2], plant)
+    kw = {"batch_size": (1,), "dtype": torch.float64, "action_mode": "joint_torque"}
+    speeds = {
+        n: _set_and_step(DoublePendulumEnv("double_pendulum", plant, dt=0.01, substeps=n, **kw), x0, torque, 50)[
+            0, 2:
+        ].abs().max().item()
+        for n in (1, 5)
+    }
+    assert speeds[5] < 1e-3 and speeds[1] > 0.01, speeds
+
+
+def test_friction_at_zero_velocity_is_zero():
+    from areapo_torchrl.envs.dynamics import friction_vector, gravity_vector
+
+    plant = PlantParams.from_preset("design_C.1/model_1.0")
+    assert torch.equal(friction_vector(torch.zeros(3, 2), plant), torch.zeros(3, 2))
+    at_rest = torch.tensor([[0.5, -0.3, 0.0, 0.0]])
+    torque = -gravity_vector(at_rest[:, :2], plant)
+    env = DoublePendulumEnv("double_pendulum", plant, dt=0.01, batch_size=(1,), action_mode="joint_torque")
+    assert torch.equal(_set_and_step(env, at_rest, torque, 20), at_rest)  # balanced and at rest: stays put

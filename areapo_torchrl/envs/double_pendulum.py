@@ -123,14 +123,21 @@ def advance(
     plant: PlantParams,
     dt: float,
     integrator: str,
+    substeps: int = 1,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """One env step, pure: ``τ = clip(a·S)``, ``x' = step(x, τ)``; returns (τ, x', ``isfinite(Σ x')``).
+
+    With ``substeps`` n > 1 the step integrates n steps of dt/n under the same τ (zero-order hold): the same
+    trajectory as n control steps of dt/n that repeat the action. The hardware plant needs it at dt = 0.01 (its
+    Coulomb friction is too stiff for one RK4 step: ``docs/hardware_stage.md``).
 
     The flag is a cheap screen (one reduction, ~5x faster than ``isfinite(x').all()`` on CPU): it is True when
     every entry is finite, unless the finite entries sum to an overflow; False always needs an exact check.
     """
     torque = action_to_joint_torque(action.to(state.dtype), action_to_torque, plant)
-    next_state = step(state, torque, plant, dt, integrator)
+    next_state = state
+    for _ in range(substeps):
+        next_state = step(next_state, torque, plant, dt / substeps, integrator)
     return torque, next_state, torch.isfinite(next_state.sum())
 
 
@@ -141,9 +148,11 @@ def _advance_columns(
     plant: PlantParams,
     dt: float,
     integrator: str,
+    substeps: int = 1,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """:func:`advance` of the state and action given column-major, ``[4, ...]`` and ``[k, ...]``."""
-    return advance(state_columns.movedim(0, -1), action_columns.movedim(0, -1), action_to_torque, plant, dt, integrator)
+    state, action = state_columns.movedim(0, -1), action_columns.movedim(0, -1)
+    return advance(state, action, action_to_torque, plant, dt, integrator, substeps)
 
 
 @functools.cache
@@ -160,6 +169,7 @@ def compiled_advance(
     plant: PlantParams,
     dt: float,
     integrator: str,
+    substeps: int = 1,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """:func:`advance` as one ``torch.compile``-d kernel (same maths; fused, so not bit-identical to eager).
 
@@ -169,7 +179,7 @@ def compiled_advance(
     ``[..., 4]`` as from :func:`advance`.
     """
     columns = (state.movedim(-1, 0).contiguous(), action.movedim(-1, 0).contiguous())
-    return _compiled_advance_columns()(*columns, action_to_torque, plant, dt, integrator)
+    return _compiled_advance_columns()(*columns, action_to_torque, plant, dt, integrator, substeps)
 
 
 def _check_choice(name: str, value: object, allowed: Sequence[str]) -> None:
@@ -193,6 +203,8 @@ class DoublePendulumEnv(EnvBase):
             simulation plant ``"design_C.1/model_1.1"`` (frictionless, ±6 N m on both joints).
         dt: integration (= control) step in seconds; default 0.002 s, the evaluation rate (training: 0.01 s).
         integrator: ``"rk4"`` or ``"euler"``.
+        substeps: n ≥ 1 integration steps of dt/n per env step, under the step's torque (default 1). The hardware
+            plant's Coulomb friction needs dt/n ≤ 0.002 s with RK4 (``docs/hardware_stage.md``).
         batch_size: any shape (``()`` for a single pendulum); the env is batch-locked.
         device, dtype: where and in which precision (float32 or float64) the state lives.
         action_mode: ``"normalized"`` (default): action [..., k] ∈ [−1, 1] on the k actuated joints
@@ -232,6 +244,7 @@ class DoublePendulumEnv(EnvBase):
         *,
         dt: float = 0.002,
         integrator: str = "rk4",
+        substeps: int = 1,
         batch_size: Sequence[int] | torch.Size | int = (),
         device: torch.device | str = "cpu",
         dtype: torch.dtype = torch.float32,
@@ -257,6 +270,9 @@ class DoublePendulumEnv(EnvBase):
         self.robot = robot
         self.plant = resolve_plant(plant)
         self.dt = _check_dt(dt)
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        self.substeps = substeps
         self.integrator = integrator
         self.dtype = dtype
         self.action_mode = action_mode
@@ -377,7 +393,9 @@ class DoublePendulumEnv(EnvBase):
         self._check_input("state", state, 4)
         self._check_input("action", action, self.action_dim)
         run = compiled_advance if self.compile_dynamics else advance
-        torque, next_state, finite = run(state, action, self.action_to_torque, self.plant, self.dt, self.integrator)
+        torque, next_state, finite = run(
+            state, action, self.action_to_torque, self.plant, self.dt, self.integrator, self.substeps
+        )
         if self.check_finite and not bool(finite):
             self._raise_if_non_finite(next_state, state, torque)
         out = self._output(next_state, torque)
@@ -418,6 +436,7 @@ class DoublePendulumEnv(EnvBase):
     def __repr__(self) -> str:
         return (
             f"{type(self).__name__}(robot={self.robot!r}, dt={self.dt}, integrator={self.integrator!r}, "
+            f"substeps={self.substeps}, "
             f"batch_size={tuple(self.batch_size)}, device={self.device}, dtype={self.dtype}, "
             f"action_mode={self.action_mode!r}, passive_torque_limit={self.passive_torque_limit}, "
             f"compile_dynamics={self.compile_dynamics})"

@@ -33,6 +33,7 @@ def make_training_env(
     plant: str | PlantParams = "design_C.1/model_1.1",
     dt: float = 0.01,
     integrator: str = "rk4",
+    substeps: int = 1,
     reset_mean: float | Sequence[float] = (0.0, 0.0, 0.0, 0.0),
     reset_std: float | Sequence[float] | str = 6.0,
     p_trunc: float = 0.005,
@@ -73,7 +74,8 @@ def make_training_env(
     ``reset_std`` is σ (one number or 4) or a name of :data:`~areapo_torchrl.transforms.RESET_PRESETS`
     (``"icra2025_text"`` σ = 6, ``"icra2025_table"`` σ = 2, ``"iros2024"`` σ = 0.01). ``seed`` seeds the base
     env's generator, from which the reset and the truncation draw (``env.set_seed`` reseeds both).
-    ``compile_dynamics=True`` runs the plant step as one compiled kernel (see :class:`DoublePendulumEnv`).
+    ``substeps`` n integrates each step as n steps of dt/n (the hardware plant: dt 0.01, n = 5; see
+    :class:`DoublePendulumEnv`). ``compile_dynamics=True`` runs the plant step as one compiled kernel.
     ``passive_torque_limit`` τ_p > 0 gives one action per joint (the passive joint's motor up to τ_p N m; see
     :class:`DoublePendulumEnv`), 0 one action on the actuated joint.
     Keys: ``"observation"`` (policy input), ``"state"`` (raw), ``"action"`` ∈ [−1, 1], ``"reward"``,
@@ -95,6 +97,7 @@ def make_training_env(
         plant,
         dt=dt,
         integrator=integrator,
+        substeps=substeps,
         batch_size=batch_size,
         device=device,
         dtype=dtype,

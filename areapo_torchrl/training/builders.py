@@ -43,8 +43,8 @@ __all__ = [
 def env_kwargs(cfg: DictConfig) -> dict[str, Any]:
     """Keyword arguments of ``make_training_env`` from ``cfg.robot``, ``cfg.env`` and ``cfg.device``
     (plain types, so they pickle into collector worker processes). The plant is ``env.plant``, or the robot's
-    (``robot.plant``) where that is null; fields newer than a config (``env.plant``, ``env.passive_torque_limit``,
-    ``env.velocity_limit``) take the values that reproduce the env before them."""
+    (``robot.plant``) where that is null; fields newer than a config (``env.plant``, ``env.substeps``,
+    ``env.passive_torque_limit``, ``env.velocity_limit``) take the values that reproduce the env before them."""
     env = cfg.env
     reset_std = OmegaConf.to_container(env.reset_std) if OmegaConf.is_list(env.reset_std) else float(env.reset_std)
     limit = env.get("velocity_limit") or {}
@@ -53,6 +53,7 @@ def env_kwargs(cfg: DictConfig) -> dict[str, Any]:
         "plant": cfg.robot.plant if env.get("plant") is None else env.plant,
         "dt": float(env.dt),
         "integrator": env.integrator,
+        "substeps": int(env.get("substeps", 1)),
         "reset_mean": tuple(float(x) for x in env.reset_mean),
         "reset_std": tuple(reset_std) if isinstance(reset_std, list) else reset_std,
         "p_trunc": float(env.p_trunc),

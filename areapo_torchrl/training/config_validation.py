@@ -194,6 +194,7 @@ def validate_config(cfg: DictConfig) -> DictConfig:
     c.one_of("env.encoding", ENCODINGS)
     c.positive("env.max_velocity")
     c.check("env.plant", lambda v: v is None or _is_known_plant(v), "null (robot.plant) or a PlantParams preset name")
+    c.positive_int("env.substeps")
     c.check(
         "env.passive_torque_limit",
         lambda v: _is_number(v) and 0 <= v <= 6,

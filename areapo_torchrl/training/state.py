@@ -72,6 +72,7 @@ ADDED_FIELD_DEFAULTS: dict[str, Any] = {
     "env.reward.uptime_bonus": 0.0,
     "env.reward.uptime_height": 0.9,
     "env.plant": None,
+    "env.substeps": 1,
     "env.passive_torque_limit": 0.0,
     "env.velocity_limit.limit": None,
     "env.velocity_limit.terminate": True,

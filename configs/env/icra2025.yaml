@@ -3,6 +3,7 @@ name: icra2025
 plant: null               # plant preset; null = the robot's (robot.plant: the simulation plant model 1.1)
 dt: 0.01                  # training step [s]: the report does not give it; the published 2024 code trains at 0.01
 integrator: rk4           # as the 2024 code (§7.1)
+substeps: 1               # integration steps of dt/substeps per env step, under the step's torque
 reset_mean: [0.0, 0.0, 0.0, 0.0]   # s0 = hanging down, at rest (§9 item 3)
 reset_std: 6.0            # s0' ~ N(s0, σ²), σ = 6.0 (report text). Table I says "variance 4.0" (σ = 2):
                           #   env=icra2025_var4 or env.reset_std=2.0. A list of 4 floats gives a σ per state dim
