@@ -5,8 +5,8 @@ joint's column). The gain solves the continuous algebraic Riccati equation (CARE
 
     Aᵀ P + P A − P B R⁻¹ Bᵀ P + Q = 0,       K = R⁻¹ Bᵀ P,
 
-by the stable invariant subspace of the Hamiltonian ``[[A, −B R⁻¹ Bᵀ], [−Q, −Aᵀ]]`` (numpy ``eig``), polished by
-Newton–Kleinman steps. The control law is ``τ_j = clip(−K·e, ±τ_max)`` with ``e = (wrap(q − q*), q̇)``.
+with ``scipy.linalg.solve_continuous_are`` (a Schur method on the Hamiltonian pencil). The control law is
+``τ_j = clip(−K·e, ±τ_max)`` with ``e = (wrap(q − q*), q̇)``.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+import scipy.linalg
 import torch
 from torch import nn
 
@@ -41,30 +42,23 @@ def care_residual(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray, p:
     return float(np.abs(a.T @ p + p @ a - p @ b @ np.linalg.solve(r, b.T) @ p + q).max())
 
 
-def solve_care(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray, *, newton_steps: int = 3) -> np.ndarray:
-    """The stabilising solution ``P`` of the CARE (module docstring); ValueError if there is none."""
+def solve_care(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The stabilising solution ``P`` of the CARE (module docstring); ValueError if there is none.
+
+    ``scipy.linalg.solve_continuous_are`` does the work; this checks the shapes and that ``A − B R⁻¹ Bᵀ P``
+    is stable, and turns scipy's ``LinAlgError`` for an unstabilisable ``(A, B)`` into a ValueError.
+    """
     a, b, q, r = (np.atleast_2d(np.asarray(m, dtype=np.float64)) for m in (a, b, q, r))
     n = a.shape[0]
     if a.shape != (n, n) or b.shape[0] != n or q.shape != (n, n) or r.shape != (b.shape[1],) * 2:
         raise ValueError(f"inconsistent shapes A {a.shape}, B {b.shape}, Q {q.shape}, R {r.shape}")
-    s = b @ np.linalg.solve(r, b.T)
-    hamiltonian = np.block([[a, -s], [-q, -a.T]])
-    eigenvalues, eigenvectors = np.linalg.eig(hamiltonian)
-    stable = eigenvalues.real < 0
-    if stable.sum() != n:
-        raise ValueError(f"the Hamiltonian has {stable.sum()} stable eigenvalues, need {n}: (A, B) not stabilisable?")
-    v1, v2 = eigenvectors[:n, stable], eigenvectors[n:, stable]
-    if np.linalg.cond(v1) > 1e12:
-        raise ValueError("the Hamiltonian's stable subspace is degenerate: (A, B) not stabilisable?")
-    p = np.real(v2 @ np.linalg.inv(v1))
+    try:
+        p = scipy.linalg.solve_continuous_are(a, b, q, r)
+    except (np.linalg.LinAlgError, ValueError) as error:
+        raise ValueError(f"the CARE has no stabilising solution: (A, B) not stabilisable? ({error})") from error
     p = 0.5 * (p + p.T)
-    for _ in range(newton_steps):  # Newton–Kleinman: (A − S P)ᵀ X + X (A − S P) = −(Q + P S P)
-        closed = a - s @ p
-        lyapunov = np.kron(np.eye(n), closed.T) + np.kron(closed.T, np.eye(n))
-        p = np.linalg.solve(lyapunov, -(q + p @ s @ p).reshape(-1, order="F")).reshape(n, n, order="F")
-        p = 0.5 * (p + p.T)
-    if not np.all(np.linalg.eigvals(a - s @ p).real < 0):
-        raise ValueError("the CARE solution does not stabilise (A, B)")
+    if not np.all(np.linalg.eigvals(a - b @ np.linalg.solve(r, b.T) @ p).real < 0):
+        raise ValueError("the CARE solution does not stabilise (A, B): (A, B) not stabilisable?")
     return p
 
 
