@@ -9,6 +9,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from tensordict.utils import NestedKey
+from torchrl.objectives.utils import register_value_estimator
 from torchrl.objectives.value import ValueEstimatorBase
 
 from areapo_torchrl.objectives.functional import (
@@ -26,6 +27,12 @@ def next_key(key: NestedKey) -> tuple[str, ...]:
     return ("next", *key) if isinstance(key, tuple) else ("next", key)
 
 
+#: name under which the estimator is registered in torchrl's value-estimator registry
+REGISTRY_NAME = "ar_entropy_gae"
+
+_NO_VALUE_NETWORK_GIVEN = object()
+
+
 def _require(tensordict: TensorDictBase, key: NestedKey, why: str) -> torch.Tensor:
     value = tensordict.get(key, None)
     if value is None:
@@ -33,6 +40,7 @@ def _require(tensordict: TensorDictBase, key: NestedKey, why: str) -> torch.Tens
     return value
 
 
+@register_value_estimator(REGISTRY_NAME)
 class AREntropyGAE(ValueEstimatorBase):
     """Average-reward GAE of the task reward plus GAE of the entropy reward, with learned gains (spec §3).
 
@@ -54,10 +62,21 @@ class AREntropyGAE(ValueEstimatorBase):
     The defaults are the ICRA 2025 settings (λ 0.8, λ_e 0.6, τ 1.5, η 0.01, γ = γ_e = 1). The discounted EAPO
     variant is ``gamma < 1, entropy_gamma < 1, gain_step_size=None`` (gains fixed at zero).
 
+    Inside torchrl's own losses (``ClipPPOLoss``, ``KLPENPPOLoss``, ``A2CLoss``) it replaces ``GAE``: pass an
+    instance (``loss.make_value_estimator(AREntropyGAE(value_network=critic, tau=0.0))``) or the class with its
+    arguments (``loss.make_value_estimator(AREntropyGAE, value_network=critic, tau=0.0)``). With τ = 0 and a
+    critic that writes only ``state_value`` the entropy stream is off: the estimator is plain average-reward
+    GAE (``advantage`` = Â_r with γ = 1 and the learned gain ρ_r) and needs neither ``entropy_value`` nor the
+    ``action_log_prob``. It is also registered in torchrl's value-estimator registry under
+    ``"ar_entropy_gae"`` (:func:`torchrl.objectives.utils.build_value_estimator`), see ``docs/ar_gae_ppo.md``.
+    The gains move only when asked (``update_gain=True``, once per collected batch).
+
     Args (keyword only):
         value_network: a module writing ``state_value`` and, for the shared-trunk critic, ``entropy_value``.
-            ``None``: the four values must already be in the tensordict (root and ``"next"``).
+            ``None``: the values must already be in the tensordict (root and ``"next"``).
         entropy_value_network: a separate module writing ``entropy_value`` (two-critic layout), or ``None``.
+            With τ > 0 an entropy value is needed: from this module, from a two-headed ``value_network`` or,
+            with ``value_network=None``, from the tensordict.
         lmbda, entropy_lmbda: λ, λ_e ∈ [0, 1] (``entropy_lmbda=None`` → λ).
         tau: τ ≥ 0 (τ = 0 switches the entropy stream off: e = 0).
         gain_step_size: η ∈ (0, 1], or ``None`` to keep the gains fixed (no learning).
@@ -76,7 +95,8 @@ class AREntropyGAE(ValueEstimatorBase):
 
     The estimator never builds a graph: values, targets and advantages carry no gradient.
     Writes ``advantage``, ``value_target``, ``entropy_value_target``, ``reward_advantage``,
-    ``entropy_advantage``, the four values and ``("next", "entropy_reward")``. Keys are changed with
+    ``entropy_advantage``, the four values and ``("next", "entropy_reward")``; with the entropy stream off only
+    ``advantage``, ``value_target``, ``reward_advantage`` and the reward values. Keys are changed with
     :meth:`set_keys` (names of :class:`AREntropyGAE._AcceptedKeys`).
     """
 
@@ -101,7 +121,7 @@ class AREntropyGAE(ValueEstimatorBase):
     def __init__(
         self,
         *,
-        value_network: TensorDictModuleBase | None,
+        value_network: TensorDictModuleBase | None = _NO_VALUE_NETWORK_GIVEN,  # type: ignore[assignment]
         entropy_value_network: TensorDictModuleBase | None = None,
         lmbda: float = 0.8,
         entropy_lmbda: float | None = 0.6,
@@ -114,6 +134,13 @@ class AREntropyGAE(ValueEstimatorBase):
         time_dim: int | None = None,
         device: torch.device | None = None,
     ) -> None:
+        if value_network is _NO_VALUE_NETWORK_GIVEN:
+            raise TypeError(
+                "AREntropyGAE needs value_network=: the reward critic (a module writing 'state_value'), or None "
+                "when the values are already in the tensordict. Through a torchrl loss pass it explicitly, "
+                "loss.make_value_estimator(AREntropyGAE, value_network=loss.critic_network, ...), or build it "
+                f"on the loss's critic with torchrl.objectives.utils.build_value_estimator(loss, {REGISTRY_NAME!r})"
+            )
         if value_network is None and entropy_value_network is not None:
             raise ValueError("entropy_value_network needs a value_network for the reward values as well")
         super().__init__(value_network=value_network, shifted=shifted, differentiable=False, device=device)
@@ -140,15 +167,66 @@ class AREntropyGAE(ValueEstimatorBase):
                 f"entropy_value key {entropy_key!r} not found in the network out_keys {entropy_net.out_keys}"
             )
 
+    @classmethod
+    def for_loss(cls, loss_module, **hyperparams) -> AREntropyGAE:
+        """Builds the estimator on a loss's critics (torchrl's registry hook, ``build_value_estimator``).
+
+        ``value_network`` defaults to the loss's ``critic_network`` (else ``value_network``) and
+        ``entropy_value_network`` to its ``entropy_critic_network`` when it has one (``AREAPOLoss``).
+        """
+        if "value_network" not in hyperparams:
+            critic = getattr(loss_module, "critic_network", None)
+            hyperparams["value_network"] = critic if critic is not None else getattr(loss_module, "value_network", None)
+        hyperparams.setdefault("entropy_value_network", getattr(loss_module, "entropy_critic_network", None))
+        return cls(**hyperparams)
+
+    def _networks_write_entropy_value(self) -> bool | None:
+        """Whether the critics write ``entropy_value``; ``None`` when no network is given (ask the tensordict)."""
+        if self.value_network is None:
+            return None
+        if self.entropy_value_network is not None:
+            return True
+        out_keys = getattr(self.value_network, "out_keys", None)
+        return out_keys is None or self.tensor_keys.entropy_value in out_keys
+
+    def _entropy_stream_on(self, tensordict: TensorDictBase) -> bool:
+        """False only for τ = 0 without any entropy value (plain average-reward GAE); raises for τ > 0 then."""
+        keys = self.tensor_keys
+        available = self._networks_write_entropy_value()
+        if available is None:
+            available = all(
+                tensordict.get(k, None) is not None for k in (keys.entropy_value, next_key(keys.entropy_value))
+            )
+        if available:
+            return True
+        if self.tau > 0:
+            where = (
+                f"the value network writes only {list(getattr(self.value_network, 'out_keys', []))}"
+                if self.value_network is not None
+                else f"the tensordict has no {keys.entropy_value!r} at the root and under 'next'"
+            )
+            # a missing tensordict entry is a KeyError, as everywhere in this module; a critic that cannot
+            # give V_e is a configuration error
+            error = ValueError if self.value_network is not None else KeyError
+            raise error(
+                f"AREntropyGAE(tau={self.tau}) needs the entropy value {keys.entropy_value!r} V_e, but {where}. "
+                f"Supply it with a second critic, entropy_value_network=<module writing {keys.entropy_value!r}>, "
+                f"or with a two-headed value_network writing both {keys.value!r} and {keys.entropy_value!r} "
+                "(or, with value_network=None, both values in the tensordict). "
+                "tau=0 needs no entropy value: plain average-reward GAE"
+            )
+        return False
+
     @property
     def in_keys(self) -> list[NestedKey]:
         keys = self.tensor_keys
         in_keys: list[NestedKey] = [
-            keys.sample_log_prob,
             next_key(keys.reward),
             next_key(keys.done),
             next_key(keys.terminated),
         ]
+        if self.tau > 0 or self._networks_write_entropy_value() is not False:
+            in_keys.insert(0, keys.sample_log_prob)
         for net in (self.value_network, self.entropy_value_network):
             for key in getattr(net, "in_keys", []):
                 in_keys += [key, next_key(key)]
@@ -160,6 +238,8 @@ class AREntropyGAE(ValueEstimatorBase):
     @property
     def out_keys(self) -> list[NestedKey]:
         keys = self.tensor_keys
+        if self.tau == 0 and self._networks_write_entropy_value() is False:
+            return [keys.advantage, keys.value_target, keys.reward_advantage]
         return [
             keys.advantage,
             keys.value_target,
@@ -179,12 +259,16 @@ class AREntropyGAE(ValueEstimatorBase):
         """One gain step from the component advantages that :meth:`forward` wrote into ``tensordict``.
 
         Call it once per collected batch (not per minibatch). No-op when ``gain_step_size`` is None.
+        With the entropy stream off (τ = 0, no entropy value) Â_e = 0, so ρ_e stays where it is.
         """
         keys = self.tensor_keys
-        self._apply_gain_update(
-            _require(tensordict, keys.reward_advantage, "run the estimator on the batch first"),
-            _require(tensordict, keys.entropy_advantage, "run the estimator on the batch first"),
-        )
+        reward_advantage = _require(tensordict, keys.reward_advantage, "run the estimator on the batch first")
+        entropy_advantage = tensordict.get(keys.entropy_advantage, None)
+        if entropy_advantage is None:
+            if self.tau > 0 or self._networks_write_entropy_value():
+                _require(tensordict, keys.entropy_advantage, "run the estimator on the batch first")
+            entropy_advantage = torch.zeros_like(reward_advantage)
+        self._apply_gain_update(reward_advantage, entropy_advantage)
 
     def _apply_gain_update(self, reward_advantage: torch.Tensor, entropy_advantage: torch.Tensor) -> None:
         if not self.learns_gains:
@@ -254,18 +338,20 @@ class AREntropyGAE(ValueEstimatorBase):
         params: TensorDictBase | None,
         target_params: TensorDictBase | None,
         time_dim: int,
+        entropy_stream: bool = True,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(V_r(s), V_r(s'), V_e(s), V_e(s')); with ``entropy_stream=False`` V_e ≡ 0 (the stream is off)."""
         keys = self.tensor_keys
+        if not entropy_stream:
+            ((v, v_next),) = self._reward_values(tensordict, params, target_params, time_dim)
+            zero = torch.zeros_like(v)
+            return v, v_next, zero, zero
         value_keys = (keys.value, next_key(keys.value), keys.entropy_value, next_key(keys.entropy_value))
         present = all(tensordict.get(k, None) is not None for k in value_keys)
         if self.value_network is None or (self.reuse_values and present):
             v, v_next, h, h_next = (_require(tensordict, k, "no value network given") for k in value_keys)
             return v, v_next, h, h_next
-        if self.shifted and target_params is not None and target_params is not params:
-            raise ValueError(
-                "AREntropyGAE(shifted=True) computes V(s_t) and V(s'_t) in one forward with one parameter set: "
-                "target_params cannot be used (build the estimator with shifted=False)"
-            )
+        self._check_shifted_params(params, target_params)
         if self.entropy_value_network is None:  # shared trunk, both heads in one call
             (v, v_next), (h, h_next) = self._network_values(
                 tensordict, self.value_network, [keys.value, keys.entropy_value], params, target_params, time_dim
@@ -280,6 +366,32 @@ class AREntropyGAE(ValueEstimatorBase):
         for key, value in zip(value_keys, (v, v_next, h, h_next)):
             tensordict.set(key, value)
         return v, v_next, h, h_next
+
+    def _check_shifted_params(self, params: TensorDictBase | None, target_params: TensorDictBase | None) -> None:
+        if self.shifted and target_params is not None and target_params is not params:
+            raise ValueError(
+                "AREntropyGAE(shifted=True) computes V(s_t) and V(s'_t) in one forward with one parameter set: "
+                "target_params cannot be used (build the estimator with shifted=False)"
+            )
+
+    def _reward_values(
+        self,
+        tensordict: TensorDictBase,
+        params: TensorDictBase | None,
+        target_params: TensorDictBase | None,
+        time_dim: int,
+    ) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """[(V_r(s_t), V_r(s'_t))] alone (entropy stream off), from the tensordict or the reward critic."""
+        keys = self.tensor_keys
+        value_keys = (keys.value, next_key(keys.value))
+        present = all(tensordict.get(k, None) is not None for k in value_keys)
+        if self.value_network is None or (self.reuse_values and present):
+            return [tuple(_require(tensordict, k, "no value network given") for k in value_keys)]
+        self._check_shifted_params(params, target_params)
+        pair = self._network_values(tensordict, self.value_network, [keys.value], params, target_params, time_dim)
+        for key, value in zip(value_keys, pair[0]):
+            tensordict.set(key, value)
+        return pair
 
     # ------------------------------------------------------------------ forward
     @torch.no_grad()
@@ -303,22 +415,26 @@ class AREntropyGAE(ValueEstimatorBase):
         reward = _require(tensordict, next_key(keys.reward), "the task reward")
         done = _require(tensordict, next_key(keys.done), "cuts the λ-trace")
         terminated = _require(tensordict, next_key(keys.terminated), "removes the bootstrap")
-        log_prob = _require(tensordict, keys.sample_log_prob, "log π_old(a|s) of the sampled action")
+        entropy_stream = self._entropy_stream_on(tensordict)
         time_dim = self._get_time_dim(time_dim, tensordict)
         if not 0 <= time_dim < tensordict.batch_dims:
             raise ValueError(
                 f"AREntropyGAE: time_dim={time_dim} is not a batch dimension of batch_size "
                 f"{tuple(tensordict.batch_size)}"
             )
-        v, v_next, h, h_next = self._values(tensordict, params, target_params, time_dim)
-        if log_prob.shape == tensordict.batch_size:
-            log_prob = log_prob.unsqueeze(-1)
-        if log_prob.shape != h.shape:
-            raise ValueError(
-                f"AREntropyGAE: {keys.sample_log_prob!r} has shape {tuple(log_prob.shape)}, expected "
-                f"{tuple(tensordict.batch_size)} or the entropy-value shape {tuple(h.shape)}"
-            )
-        ent_reward = entropy_reward(log_prob, self.tau)
+        v, v_next, h, h_next = self._values(tensordict, params, target_params, time_dim, entropy_stream)
+        if entropy_stream:
+            log_prob = _require(tensordict, keys.sample_log_prob, "log π_old(a|s) of the sampled action")
+            if log_prob.shape == tensordict.batch_size:
+                log_prob = log_prob.unsqueeze(-1)
+            if log_prob.shape != h.shape:
+                raise ValueError(
+                    f"AREntropyGAE: {keys.sample_log_prob!r} has shape {tuple(log_prob.shape)}, expected "
+                    f"{tuple(tensordict.batch_size)} or the entropy-value shape {tuple(h.shape)}"
+                )
+            ent_reward = entropy_reward(log_prob, self.tau)
+        else:
+            ent_reward = torch.zeros_like(h)
         out = ar_entropy_gae(
             reward=reward,
             entropy_reward=ent_reward,
@@ -336,12 +452,15 @@ class AREntropyGAE(ValueEstimatorBase):
             entropy_gamma=self.entropy_gamma,
             time_dim=time_dim,
         )
-        tensordict.set(next_key(keys.entropy_reward), ent_reward)
         tensordict.set(keys.reward_advantage, out.reward_advantage)
-        tensordict.set(keys.entropy_advantage, out.entropy_advantage)
-        tensordict.set(keys.advantage, out.reward_advantage + out.entropy_advantage)
         tensordict.set(keys.value_target, out.value_target)
-        tensordict.set(keys.entropy_value_target, out.entropy_value_target)
+        if entropy_stream:
+            tensordict.set(next_key(keys.entropy_reward), ent_reward)
+            tensordict.set(keys.entropy_advantage, out.entropy_advantage)
+            tensordict.set(keys.advantage, out.reward_advantage + out.entropy_advantage)
+            tensordict.set(keys.entropy_value_target, out.entropy_value_target)
+        else:
+            tensordict.set(keys.advantage, out.reward_advantage)
         if update_gain:
             self._apply_gain_update(out.reward_advantage, out.entropy_advantage)
         return tensordict
