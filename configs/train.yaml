@@ -6,6 +6,8 @@
 #   env=icra2025_trig          (cos q, sin q) angle encoding: the base of the shipped policies (README Results)
 #   +experiment=iros2024       the IROS 2024 (AR-EAPO v2) preset: algo=iros2024 env=iros2024
 #   +experiment=smoke          end-to-end in < 1 min on 2 CPU cores
+#   +experiment=acrobot_one_run / pendubot_one_run   the shipped policies' fine-tune chain as schedules, one run
+#                              (algo.lr, algo.tau, env.p_trunc, env.reward.* may follow schedules: docs/training.md)
 #   --multirun seed=1,2,3      a seed sweep (one hydra job per seed)
 defaults:
   - robot: pendubot
@@ -19,7 +21,8 @@ defaults:
 seed: 0          # seeds torch / numpy / python and the env's reset and truncation generators
 resume: null     # path of a training checkpoint (.pt) to continue from. The composed config must equal the
                  #   checkpoint's except eval.*, checkpoint.*, logger.*, progress_bar, run_name,
-                 #   device.num_threads and algo.total_frames (raise it to train longer)
+                 #   device.num_threads and algo.total_frames (raise it to train longer); its schedules are the
+                 #   checkpoint's. Ctrl-C / SIGTERM writes checkpoints/last.pt and prints the resume command
 init_from: null  # fine-tuning: path of a training checkpoint whose actor, critic, Adam moments, estimator gains and
                  #   observation statistics start this run. The config may differ (same network sizes, encoding and
                  #   normalisation); the env, RNGs and optimiser hyperparameters are this run's. Frames, iterations and

@@ -4,20 +4,27 @@
     python recipes/train.py robot=acrobot           # the acrobot run
     python recipes/train.py +experiment=smoke       # end-to-end in < 1 min on 2 CPU cores
     python recipes/train.py --multirun seed=1,2,3   # a seed sweep
+    python recipes/train.py --multirun seed=1,2,3 hydra/launcher=ray_sweep   # its jobs at once, on Ray
+    python recipes/train.py collector=ray           # collection on Ray actors (docs/distributed.md)
     python recipes/train.py resume=outputs/<run>/checkpoints/last.pt   # continue a run
     python recipes/train.py init_from=<ckpt> env=icra2025_var4 algo.total_frames=40_000_000  # fine-tune a run
+    python recipes/train.py +experiment=pendubot_one_run   # a one-run preset: lr, τ, p_trunc, rewards on schedules
 
 One iteration (areapo.md §5): collect num_envs × rollout_steps frames with the sampling policy → AREntropyGAE
 advantages with the current gains, then one gain update → `epochs` passes of minibatches drawn without
-replacement → AREAPOLoss → Adam with a global grad-norm clip. Every `eval.interval_frames` the deterministic
-policy is evaluated (RealAI score, ICRA 2025 protocol), logged as a row of evaluations.csv, and the best one is
-kept as checkpoints/best.pt.
+replacement → AREAPOLoss → Adam with a global grad-norm clip → the scheduled values (Adam lr, τ, p_trunc, reward
+weights) for the next batch. Every `eval.interval_frames` the deterministic policy is evaluated (RealAI score,
+ICRA 2025 protocol), logged as a row of evaluations.csv, and the best one is kept as checkpoints/best.pt.
+Ctrl-C or SIGTERM stops the run at the end of its iteration, after writing checkpoints/last.pt, and prints the
+command that resumes it (a second Ctrl-C stops at once).
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import os
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,7 +49,16 @@ from areapo_torchrl.training.evaluation import make_evaluator
 from areapo_torchrl.training.evaluation_log import EVALUATIONS_CSV, EvaluationLog
 from areapo_torchrl.training.gradient_step import gradient_step
 from areapo_torchrl.training.metrics import MinibatchMeans, iteration_metrics
-from areapo_torchrl.training.runtime import FrameSchedule, RunClock, configure_torch, resolve_run_dir, seed_everything
+from areapo_torchrl.training.runtime import (
+    FrameSchedule,
+    GracefulStop,
+    RunClock,
+    configure_torch,
+    resolve_run_dir,
+    resume_command,
+    seed_everything,
+)
+from areapo_torchrl.training.scheduled_values import run_schedules
 from areapo_torchrl.training.state import (
     RunCounters,
     TrainingParts,
@@ -55,6 +71,8 @@ from areapo_torchrl.training.state import (
 )
 
 log = logging.getLogger("areapo_torchrl.train")
+# hydra/launcher=ray_sweep starts Ray before train() runs: no usage-statistics report (nothing tries the network)
+os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
 
 
 @dataclass
@@ -69,6 +87,7 @@ class TrainResult:
     last_checkpoint: Path | None
     best_checkpoint: Path | None
     history: list[dict[str, float]] = field(default_factory=list)
+    stopped_by: str | None = None  # "SIGINT" / "SIGTERM": stopped early, after writing last_checkpoint
 
 
 def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
@@ -98,8 +117,11 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
             f"{start_from} already holds {checkpoint['frames']} frames: raise algo.total_frames "
             f"(now {cfg.algo.total_frames}) to continue it"
         )
-    collector = make_collector(cfg, env, actor, total_frames=(total_iterations - done_iterations) * frames_per_batch)
-    parts = TrainingParts(env, actor, critic, estimator, optimizer, buffer, collector)
+    remaining_frames = (total_iterations - done_iterations) * frames_per_batch
+    with GracefulStop.ignored_by_new_processes():  # a Ctrl-C of the terminal then reaches only this process
+        collector = make_collector(cfg, env, actor, total_frames=remaining_frames)
+    schedules = run_schedules(cfg, checkpoint)  # lr, τ, p_trunc, reward weights over frames (resume: the checkpoint's)
+    parts = TrainingParts(env, actor, critic, estimator, optimizer, buffer, collector, schedules)
     if checkpoint is None:
         counters = RunCounters()
     elif cfg.resume:
@@ -132,7 +154,9 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
         counters.wall_time_s = clock.seconds()
         return save_checkpoint(training_state(cfg, counters, parts), checkpoint_dir / name)
 
+    stop = GracefulStop().install()  # SIGINT / SIGTERM: stop after this iteration, with last.pt written
     try:
+        scheduled = schedules.apply(counters.frames, optimizer, estimator, env)
         iteration_start = time.perf_counter()
         # ---- 1. collect: num_envs × rollout_steps frames, actions sampled from the policy
         for data in collector:
@@ -159,7 +183,7 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
                         minibatch_means.skipped += 1
             collector.update_policy_weights_()
 
-            # ---- 4. log; evaluate and keep the best; checkpoint
+            # ---- 4. evaluate and keep the best; log; checkpoint (and stop here after a SIGINT / SIGTERM)
             updated = time.perf_counter()
             frames_per_s = data.numel() / (updated - iteration_start)
             metrics = iteration_metrics(
@@ -170,6 +194,7 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
                 frames_per_s=frames_per_s,
                 seconds={"collect": collected - iteration_start, "update": updated - collected},
             )
+            metrics.update(scheduled)  # the values this iteration ran with: train/lr, train/tau, env/p_trunc, ...
             is_last = counters.iteration >= total_iterations
             if eval_schedule.due(frames_before, counters.frames) or (is_last and cfg.eval.at_end):
                 pull_worker_statistics(collector, env)
@@ -188,16 +213,24 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
                 evaluation_log.write(
                     frames=counters.frames, iteration=counters.iteration, wall_time_s=clock.seconds(), scores=scores
                 )
-            if checkpoint_schedule.due(frames_before, counters.frames) or is_last:
-                result.last_checkpoint = write_checkpoint("last.pt")
             if logger is not None:
                 logger.log_metrics(metrics, step=counters.frames)
             result.history.append(metrics)
             bar.update(data.numel())
             score = "-" if result.last_score is None else f"{result.last_score:.3f}"
             bar.set_postfix(fps=f"{frames_per_s:.0f}", score=score, refresh=False)
+            stopping = stop.requested  # SIGINT / SIGTERM during this iteration: last.pt, then stop
+            if checkpoint_schedule.due(frames_before, counters.frames) or is_last or stopping:
+                result.last_checkpoint = write_checkpoint("last.pt")
+            if stopping:
+                result.stopped_by = stopping
+                break
+
+            # ---- 5. the schedules' values for the next batch: Adam lr, τ, p_trunc, reward weights
+            scheduled = schedules.apply(counters.frames, optimizer, estimator, env)
             iteration_start = time.perf_counter()
     finally:
+        stop.restore()
         bar.close()
         collector.shutdown()
         if logger is not None and cfg.logger.backend == "wandb":
@@ -207,13 +240,24 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
         counters.iteration,
         counters.best_score,
     )
+    if result.stopped_by:
+        print(
+            f"{result.stopped_by}: stopped at {counters.frames} frames; {result.last_checkpoint} written. "
+            f"Continue with:\n  {resume_command(result.last_checkpoint, run_dir)}",
+            file=sys.stderr,
+            flush=True,
+        )
     return result
 
 
 @hydra.main(config_path="../configs", config_name="train", version_base="1.3")
 def main(cfg: DictConfig) -> float | None:
-    """Hydra entry point; returns the best evaluation score (for sweepers)."""
-    return train(cfg).best_score
+    """Hydra entry point; returns the best evaluation score (for sweepers). A run stopped by SIGINT / SIGTERM
+    exits with the shell's code for that signal (130 / 143) once its last.pt is written."""
+    result = train(cfg)
+    if result.stopped_by:
+        sys.exit(GracefulStop.exit_code_of(result.stopped_by))
+    return result.best_score
 
 
 if __name__ == "__main__":

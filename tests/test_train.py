@@ -1,15 +1,19 @@
 """The training recipe: configs (Table I defaults, presets, validation), an end-to-end smoke run (CLI, offline
 wandb, checkpoints that evaluate), resume equivalence, determinism, the evaluation log, multi-process collection,
-learning."""
+schedules, stopping with SIGINT / SIGTERM, learning."""
 
 from __future__ import annotations
 
 import importlib.util
+import itertools
 import json
 import os
 import re
+import shlex
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -143,10 +147,48 @@ def test_defaults_are_table_one_of_the_report():
         ["env=icra2025_var4", "logger=csv", "collector=multi_sync"],
         ["env=icra2025_trig", "robot=acrobot"],
         ["env.reset_std=[6.0,6.0,2.0,2.0]", "algo.entropy_lmbda=null", "env.max_episode_steps=1000"],
+        ["+experiment=acrobot_one_run"],
+        ["+experiment=pendubot_one_run"],
+        ["algo.lr={kind:cosine,start:5e-4,end:5e-5}", "collector=multi_sync"],  # not an env value: allowed
     ],
 )
 def test_presets_compose_and_validate(overrides):
     validate_config(compose_config(overrides))
+
+
+@pytest.mark.parametrize(
+    ("preset", "robot", "final"),
+    [
+        ("acrobot_one_run", "acrobot", {"algo.tau": 0.1, "algo.lr": 5e-5, "env.p_trunc": 0.01}),
+        (
+            "pendubot_one_run",
+            "pendubot",
+            {
+                "algo.tau": 0.5,
+                "algo.lr": 5e-5,
+                "env.p_trunc": 0.02,
+                "env.reward.uptime_bonus": 1.0,
+                "env.reward.alpha": 1e-4,
+            },
+        ),
+    ],
+)
+def test_one_run_presets_end_where_the_shipped_chain_did(preset, robot, final):
+    """A one-run preset starts from Table I and its schedules end at the values of the shipped policy's chain
+    (its last step's config, recorded in the shipped file; the pendubot's lr goes on to its last branch's 5e-5)."""
+    from areapo_torchrl.training.scheduled_values import RunSchedules
+
+    cfg = compose_config([f"+experiment={preset}"])
+    assert (cfg.robot.name, cfg.env.encoding, cfg.algo.total_frames) == (robot, "trig", 40_000_000)
+    schedules = RunSchedules.from_config(cfg)
+    start, end = schedules.values(0), schedules.values(cfg.algo.total_frames - 8192)
+    assert (start["algo.tau"], start["algo.lr"], start["env.p_trunc"]) == (1.5, 5e-4, 0.005)
+    assert {name: end[name] for name in final} == final
+    shipped = torch.load(PROJECT_ROOT / "areapo_torchrl" / "pretrained" / f"{robot}.pt", weights_only=True)
+    chain = shipped["training"]["config"]
+    for name in final:
+        if name != "algo.lr":
+            assert OmegaConf.select(OmegaConf.create(chain), name) == final[name], name
 
 
 def test_trig_env_changes_only_the_encoding():
@@ -188,6 +230,14 @@ def test_iros2024_preset_follows_the_released_checkpoints():
         ("eval.seeds=[]", "eval.seeds"),
         ("logger.mode=online", "logger.mode"),
         ("resume=/no/such/checkpoint.pt", "resume"),
+        ("algo.lr={kind:exponential,start:1e-3,end:1e-4}", "algo.lr.kind"),
+        ("algo.lr={kind:cosine,start:5e-4,end:-5e-5}", "algo.lr.end"),
+        ("algo.tau={kind:linear,start:1.5,end:-0.1}", "algo.tau.end"),
+        ("algo.tau={kind:steps,values:[1.5,0.5,0.1],at:[2000000,1000000]}", "algo.tau.at"),
+        ("algo.tau={kind:linear,start:1.5}", "algo.tau"),
+        ("env.p_trunc={kind:steps,values:[0.005,1.0],at:[1000000]}", "env.p_trunc.values[1]"),
+        ("env.reward.alpha={kind:linear,start:1e-3,end:1e-4,until:0}", "env.reward.alpha.until"),
+        ("env.reward.uptime_bonus={kind:linear,start:0.0,end:1.0,speed:2}", "env.reward.uptime_bonus"),
     ],
 )
 def test_bad_values_fail_at_start_up_naming_the_field(override, field):
@@ -195,6 +245,13 @@ def test_bad_values_fail_at_start_up_naming_the_field(override, field):
     cfg = compose_config(overrides)
     with pytest.raises(ConfigError, match=rf"(?m)^  {re.escape(field)}: .*(got|must)"):
         validate_config(cfg)
+
+
+def test_schedules_of_env_values_are_refused_where_the_envs_live_in_workers():
+    cfg = compose_config(["collector=multi_sync", "env.p_trunc={kind:linear,start:0.005,end:0.02}"])
+    with pytest.raises(ConfigError, match=r"(?m)^  env\.p_trunc: must be constant with collector=multi_sync"):
+        validate_config(cfg)
+    validate_config(compose_config(["collector=multi_sync", "env.p_trunc={kind:constant,value:0.01}"]))
 
 
 def test_every_bad_field_is_reported_at_once():
@@ -489,3 +546,103 @@ def test_the_policy_learns(recipe, tmp_path):
     first, last = sum(rewards[:4]) / 4, sum(rewards[-4:]) / 4
     assert last > first + 0.2, rewards
     assert history[-1]["train/reward_gain"] > history[4]["train/reward_gain"]
+
+
+# ----------------------------------------------------------------------------------------------- schedules, signals
+SCHEDULES = [
+    "algo.lr={kind:cosine,start:1e-3,end:1e-4}",
+    "algo.tau={kind:steps,values:[1.5,0.5],at:[512]}",
+    "env.p_trunc={kind:linear,start:0.005,end:0.05}",
+    "env.reward.uptime_bonus={kind:steps,values:[0.0,1.0],at:[768]}",
+]
+
+
+class _SignallingLogger:
+    """A metrics logger that sends ``signals`` to this process when it logs ``at_frames``."""
+
+    def __init__(self, at_frames: int, signals: list[int]) -> None:
+        self.at_frames, self.signals = at_frames, signals
+
+    def log_metrics(self, metrics: dict, step: int) -> None:
+        if step == self.at_frames:
+            for signum in self.signals:
+                os.kill(os.getpid(), signum)
+
+
+def test_sigterm_writes_last_pt_and_the_resumed_run_continues_the_schedules_exactly(recipe, tmp_path, monkeypatch):
+    overrides = [*TINY, *SCHEDULES]
+    straight = recipe.train(compose_config(overrides), run_dir=tmp_path / "straight")
+    before = signal.getsignal(signal.SIGTERM)
+    monkeypatch.setattr(recipe, "make_logger", lambda cfg, run_dir: _SignallingLogger(512, [signal.SIGTERM]))
+    stopped = recipe.train(compose_config(overrides), run_dir=tmp_path / "stopped")
+    monkeypatch.undo()
+    assert signal.getsignal(signal.SIGTERM) is before  # the handlers are put back
+    assert (stopped.stopped_by, stopped.frames) == ("SIGTERM", 512)
+    assert stopped.last_checkpoint == tmp_path / "stopped" / "checkpoints" / "last.pt"
+    state = load_checkpoint(stopped.last_checkpoint)
+    assert state["frames"] == 512 and state["schedules"]["algo.lr"]["until"] == 1024
+
+    resumed = recipe.train(compose_config([*overrides, f"resume={stopped.last_checkpoint}"]), run_dir=tmp_path / "r")
+    assert resumed.stopped_by is None and resumed.frames == 1024
+    assert _without_timing(stopped.history + resumed.history) == _without_timing(straight.history)
+    lr = [h["train/lr"] for h in straight.history]
+    assert lr[0] == pytest.approx(1e-3) and all(b < a for a, b in itertools.pairwise(lr))  # the cosine did run
+    assert [h["train/tau"] for h in straight.history] == [1.5, 1.5, 0.5, 0.5]
+    assert [h["env/uptime_bonus"] for h in straight.history] == [0.0, 0.0, 0.0, 1.0]
+    a, b = _state(straight.last_checkpoint), _state(resumed.last_checkpoint)
+    for part in ("actor", "critic", "estimator", "obs_norm"):
+        _assert_same_tensors(a[part], b[part])
+
+
+def test_a_second_sigint_stops_at_once(recipe, tmp_path, monkeypatch):
+    before = signal.getsignal(signal.SIGINT)
+    monkeypatch.setattr(recipe, "make_logger", lambda cfg, run_dir: _SignallingLogger(256, [signal.SIGINT] * 2))
+    with pytest.raises(KeyboardInterrupt):
+        recipe.train(compose_config(TINY), run_dir=tmp_path)
+    assert signal.getsignal(signal.SIGINT) is before
+    assert not (tmp_path / "checkpoints" / "last.pt").exists()
+
+
+def test_ctrl_c_of_a_command_line_run_checkpoints_and_prints_the_resume_command(tmp_path):
+    env = {**os.environ, "WANDB_MODE": "offline", "WANDB_SILENT": "true", "OMP_NUM_THREADS": "1"}
+    run_dir = tmp_path / "run"
+    overrides = [
+        "+experiment=smoke",
+        "logger=csv",
+        "progress_bar=false",
+        "eval.kind=mean_reward",
+        "eval.mean_reward_steps=20",
+        "eval.interval_frames=0",
+        "eval.at_end=false",
+        "checkpoint.interval_frames=0",
+        "algo.num_envs=8",
+        "algo.rollout_steps=32",
+        "algo.minibatch_size=64",
+        "algo.total_frames=10_000_000",
+    ]
+    command = [sys.executable, "recipes/train.py", *overrides, f"hydra.run.dir={run_dir}"]
+    process = subprocess.Popen(command, cwd=PROJECT_ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    first_iteration = run_dir / "csv" / "scalars" / "train" / "frames.csv"
+    deadline = time.monotonic() + 120
+    while not first_iteration.exists() and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.2)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    stderr = stderr.decode()
+    assert process.returncode == 130, stderr[-3000:]
+    state = load_checkpoint(run_dir / "checkpoints" / "last.pt")
+    assert 256 <= state["frames"] < 10_000_000 and state["frames"] % 256 == 0
+    match = re.search(r"SIGINT: stopped at (\d+) frames; (\S+) written\. Continue with:\n  (.+)", stderr)
+    assert match, stderr[-3000:]
+    assert int(match.group(1)) == state["frames"] and Path(match.group(2)) == run_dir / "checkpoints" / "last.pt"
+    resume = shlex.split(match.group(3))
+    assert resume[:2] == ["python", "recipes/train.py"] and f"resume={run_dir / 'checkpoints' / 'last.pt'}" in resume
+    assert f"hydra.run.dir={run_dir}" in resume and set(overrides) <= set(resume)
+
+    # the printed command continues the run (here for one more iteration)
+    longer = f"algo.total_frames={state['frames'] + 256}"
+    more = [longer if w.startswith("algo.total_frames=") else w for w in resume]
+    done = subprocess.run([sys.executable, *more[1:]], cwd=PROJECT_ROOT, env=env, capture_output=True, timeout=180)
+    assert done.returncode == 0, done.stderr.decode()[-3000:]
+    after = torch.load(run_dir / "checkpoints" / "last.pt", map_location="cpu", weights_only=True)
+    assert after["frames"] == state["frames"] + 256

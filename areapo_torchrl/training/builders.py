@@ -23,6 +23,7 @@ from torchrl.record.loggers import Logger
 from areapo_torchrl.envs.factory import make_training_env
 from areapo_torchrl.modules.networks import CriticNetwork, PolicyNetwork, make_actor, make_critic
 from areapo_torchrl.objectives import AREAPOLoss, AREntropyGAE
+from areapo_torchrl.training.scheduled_values import build_value
 
 __all__ = [
     "env_constructors",
@@ -56,13 +57,13 @@ def env_kwargs(cfg: DictConfig) -> dict[str, Any]:
         "substeps": int(env.get("substeps", 1)),
         "reset_mean": tuple(float(x) for x in env.reset_mean),
         "reset_std": tuple(reset_std) if isinstance(reset_std, list) else reset_std,
-        "p_trunc": float(env.p_trunc),
+        "p_trunc": build_value(cfg, "env.p_trunc"),
         "max_episode_steps": env.max_episode_steps,
-        "reward_alpha": float(env.reward.alpha),
-        "reward_q": tuple(float(x) for x in env.reward.q),
-        "reward_r": float(env.reward.r),
+        "reward_alpha": build_value(cfg, "env.reward.alpha"),
+        "reward_q": build_value(cfg, "env.reward.q"),
+        "reward_r": build_value(cfg, "env.reward.r"),
         "goal": tuple(float(x) for x in env.reward.goal),
-        "uptime_bonus": float(env.reward.uptime_bonus),
+        "uptime_bonus": build_value(cfg, "env.reward.uptime_bonus"),
         "uptime_height": float(env.reward.uptime_height),
         "passive_torque_limit": float(env.get("passive_torque_limit", 0.0)),
         "velocity_limit": None if limit.get("limit") is None else float(limit["limit"]),
@@ -147,7 +148,7 @@ def make_estimator(cfg: DictConfig, critic: TensorDictModule) -> AREntropyGAE:
         shifted=True,
         lmbda=float(algo.lmbda),
         entropy_lmbda=None if algo.entropy_lmbda is None else float(algo.entropy_lmbda),
-        tau=float(algo.tau),
+        tau=build_value(cfg, "algo.tau"),
         gain_step_size=float(algo.gain_step_size),
         device=torch.device(cfg.device.name),
     )
@@ -175,12 +176,14 @@ def make_loss(
 
 
 def make_optimizer(cfg: DictConfig, loss: AREAPOLoss) -> torch.optim.Adam:
-    """One Adam over actor + critic: constant lr, eps 1e-5, no weight decay (spec §2).
+    """One Adam over actor + critic: lr ``algo.lr``, eps 1e-5, no weight decay (spec §2). A scheduled lr is
+    built at its largest; the recipe sets the scheduled one before each batch (``training.scheduled_values``).
 
     The fused kernel does the same update as the default per-tensor loop, ~4× faster on CPU for these
     networks (≈ 10 % of an iteration).
     """
-    return torch.optim.Adam(loss.parameters(), lr=float(cfg.algo.lr), eps=float(cfg.algo.adam_eps), fused=True)
+    lr = build_value(cfg, "algo.lr")
+    return torch.optim.Adam(loss.parameters(), lr=lr, eps=float(cfg.algo.adam_eps), fused=True)
 
 
 def make_collector(

@@ -16,6 +16,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from areapo_torchrl.envs.dynamics import INTEGRATORS
 from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS as ROBOTS
+from areapo_torchrl.training.schedules import parse_schedule, schedule_problems
 from areapo_torchrl.transforms.functional import ENCODINGS
 
 ACTIVATIONS = ("relu", "tanh", "elu", "silu", "leaky_relu")
@@ -101,6 +102,19 @@ class _Checker:
             name, lambda v: v is None or (isinstance(v, str) and Path(v).is_file()), "null or an existing file"
         )
 
+    def schedule(
+        self, name: str, ok: Callable[[float], bool], allowed: str, *, size: int | None = None, until: Any = None
+    ) -> None:
+        """A value that may follow a schedule over frames (``training.schedules``): a number (a list of ``size``
+        numbers) or a schedule mapping, whose every value must satisfy ``ok``."""
+        value = self.get(name)
+        if value is _MISSING:
+            self.errors.append(f"{name}: missing (expected {allowed} or a schedule of them)")
+            return
+        spec = OmegaConf.to_container(value, resolve=True) if isinstance(value, (DictConfig, ListConfig)) else value
+        until = until if _is_int(until) and until > 0 else None
+        self.errors.extend(schedule_problems(spec, name=name, size=size, ok=ok, allowed=allowed, until=until))
+
     def floats(self, name: str, length: int, ok: Callable[[float], bool], allowed: str) -> Any:
         return self.check(
             name,
@@ -130,7 +144,8 @@ def validate_config(cfg: DictConfig) -> DictConfig:
     c.check("robot.plant", _is_known_plant, "a PlantParams preset name")
 
     # --- algo
-    c.non_negative("algo.tau")
+    total_frames = c.get("algo.total_frames")
+    c.schedule("algo.tau", lambda v: v >= 0, "a finite number >= 0", until=total_frames)
     c.unit_interval("algo.lmbda")
     c.check(
         "algo.entropy_lmbda",
@@ -143,7 +158,7 @@ def validate_config(cfg: DictConfig) -> DictConfig:
     c.non_negative("algo.c2")
     c.non_negative("algo.ent_coef")
     c.boolean("algo.normalize_advantage")
-    c.positive("algo.lr")
+    c.schedule("algo.lr", lambda v: v > 0, "a finite number > 0", until=total_frames)
     c.positive("algo.adam_eps")
     c.positive("algo.max_grad_norm")
     for name in ("algo.policy_hidden_sizes", "algo.critic_hidden_sizes"):
@@ -183,13 +198,13 @@ def validate_config(cfg: DictConfig) -> DictConfig:
         ),
         "a number >= 0 or a list of 4 numbers >= 0",
     )
-    c.check("env.p_trunc", lambda v: _is_number(v) and 0 <= v < 1, "a probability in [0, 1)")
+    c.schedule("env.p_trunc", lambda v: 0 <= v < 1, "a probability in [0, 1)", until=total_frames)
     c.check("env.max_episode_steps", lambda v: v is None or (_is_int(v) and v >= 1), "null or a positive integer")
-    c.positive("env.reward.alpha")
-    c.floats("env.reward.q", 4, lambda x: x >= 0, "numbers >= 0 (the diagonal of Q)")
-    c.non_negative("env.reward.r")
+    c.schedule("env.reward.alpha", lambda v: v > 0, "a finite number > 0", until=total_frames)
+    c.schedule("env.reward.q", lambda v: v >= 0, "numbers >= 0 (the diagonal of Q)", size=4, until=total_frames)
+    c.schedule("env.reward.r", lambda v: v >= 0, "a finite number >= 0", until=total_frames)
     c.floats("env.reward.goal", 4, lambda x: True, "finite numbers")
-    c.non_negative("env.reward.uptime_bonus")
+    c.schedule("env.reward.uptime_bonus", lambda v: v >= 0, "a finite number >= 0", until=total_frames)
     c.check("env.reward.uptime_height", lambda v: _is_number(v) and -1 < v < 1, "a number in (-1, 1) (of l1 + l2)")
     c.one_of("env.encoding", ENCODINGS)
     c.positive("env.max_velocity")
@@ -219,6 +234,13 @@ def validate_config(cfg: DictConfig) -> DictConfig:
     workers = c.positive_int("collector.num_workers")
     if c.get("collector.name") == "single" and workers not in (None, 1):
         c.errors.append(f"collector.num_workers: must be 1 for collector=single, got {workers}")
+    if c.get("collector.name") != "single":
+        for name in _ENV_SCHEDULES:
+            if _changes(c.get(name), name, total_frames):
+                c.errors.append(
+                    f"{name}: must be constant with collector={c.get('collector.name')} (its envs live in worker "
+                    "processes, where a schedule cannot reach them); use collector=single to schedule env values"
+                )
     if c.get("collector.name") == "multi_sync" and workers and num_envs and rollout_steps:
         if num_envs % workers:
             c.errors.append(
@@ -259,6 +281,22 @@ def validate_config(cfg: DictConfig) -> DictConfig:
     if c.errors:
         raise ConfigError("invalid training config:\n  " + "\n  ".join(c.errors))
     return cfg
+
+
+_ENV_SCHEDULES = ("env.p_trunc", "env.reward.alpha", "env.reward.q", "env.reward.r", "env.reward.uptime_bonus")
+
+
+def _changes(value: Any, name: str, total_frames: Any) -> bool:
+    """Whether a schedule spec takes more than one value (False for a plain value or a spec with problems,
+    which the field's own check reports)."""
+    if not isinstance(value, DictConfig):
+        return False
+    until = total_frames if _is_int(total_frames) and total_frames > 0 else None
+    try:
+        spec = OmegaConf.to_container(value, resolve=True)
+        return not parse_schedule(spec, name=name, size=4 if name == "env.reward.q" else None, until=until).is_constant
+    except ValueError:
+        return False
 
 
 def _is_known_plant(name: Any) -> bool:

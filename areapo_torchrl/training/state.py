@@ -4,7 +4,8 @@
 gains and trace, observation-normalisation statistics, every RNG (global torch / numpy / python, the env's and
 the transforms' generators), the minibatch sampler's pending permutation, the collector's carried env state,
 frame and iteration counters, the run's wall time so far (``wall_time_s``; older checkpoints lack it and resume
-at 0), the config, and the deployable policy bundle. :func:`restore_training_state`
+at 0), the run's resolved schedules (``schedules``; older checkpoints lack it: their values are constant), the
+config, and the deployable policy bundle. :func:`restore_training_state`
 puts a freshly built run back into that state, so that on CPU a resumed run continues exactly like an
 uninterrupted one. :func:`warm_start_training_state` (``init_from``, fine-tuning) takes only the learner from a
 checkpoint, into a run whose config may differ.
@@ -36,6 +37,7 @@ from areapo_torchrl.checkpoint import (
 from areapo_torchrl.envs.factory import observation_normalizer
 from areapo_torchrl.objectives import AREntropyGAE
 from areapo_torchrl.training.builders import policy_network
+from areapo_torchrl.training.scheduled_values import RunSchedules
 
 __all__ = [
     "ADDED_FIELD_DEFAULTS",
@@ -91,6 +93,7 @@ class TrainingParts:
     optimizer: torch.optim.Optimizer
     buffer: TensorDictReplayBuffer
     collector: BaseCollector
+    schedules: RunSchedules | None = None
 
 
 @dataclass
@@ -196,8 +199,8 @@ def push_worker_statistics(collector: BaseCollector, env: EnvBase) -> None:
 
 # --------------------------------------------------------------------------------------------- save
 def training_state(cfg: DictConfig, counters: RunCounters, parts: TrainingParts) -> dict[str, Any]:
-    """The checkpoint dict (keys ``areapo_torchrl.checkpoint.CHECKPOINT_KEYS`` and ``wall_time_s``), tensors cloned
-    to CPU.
+    """The checkpoint dict (keys ``areapo_torchrl.checkpoint.CHECKPOINT_KEYS``, ``wall_time_s`` and, with
+    ``parts.schedules``, ``schedules``), tensors cloned to CPU.
 
     With a multi-process collector, call :func:`pull_worker_statistics` first.
     """
@@ -227,6 +230,8 @@ def training_state(cfg: DictConfig, counters: RunCounters, parts: TrainingParts)
         },
         "policy": policy_bundle(cfg, actor, env),
     }
+    if parts.schedules is not None:
+        state["schedules"] = parts.schedules.state_dict()
     return _to_cpu(state)
 
 
@@ -257,7 +262,13 @@ def _may_differ(name: str) -> bool:
 def check_resume_compatible(saved_config: Mapping[str, Any], cfg: DictConfig, path: str) -> None:
     """Raises :class:`CheckpointError` listing every field (other than :data:`RESUME_MAY_DIFFER`) where the
     current config differs from the one the checkpoint was trained with."""
-    saved = {**ADDED_FIELD_DEFAULTS, **_flatten(saved_config)}
+    flat = _flatten(saved_config)
+    added = {  # a field the checkpoint lacks, unless it holds the field's sub-fields (a schedule: its kind, ...)
+        name: value
+        for name, value in ADDED_FIELD_DEFAULTS.items()
+        if not any(key == name or key.startswith(name + ".") for key in flat)
+    }
+    saved = {**added, **flat}
     now = _flatten(OmegaConf.to_container(cfg, resolve=True))
     diffs = [
         f"{name}: {saved.get(name, '<absent>')!r} in the checkpoint, {now.get(name, '<absent>')!r} now"

@@ -4,6 +4,8 @@ name: icra2025
 
 # --- average-reward entropy GAE (AREntropyGAE, §3)
 tau: 1.5                  # temperature τ of the entropy reward e = −τ log π (Table I; the checkpoints record 1.0)
+                          #   tau and lr may follow a schedule over frames, e.g. {kind: cosine, start: 5e-4,
+                          #   end: 5e-5} (constant | linear | cosine | steps: docs/training.md)
 lmbda: 0.8                # reward GAE λ (Table I)
 entropy_lmbda: 0.6        # entropy GAE λ_e (Table I); null = same as lmbda
 gain_step_size: 0.01      # gain step size η of the bias-corrected ρ update, once per batch (Table I, §3 step 5)
@@ -16,7 +18,7 @@ normalize_advantage: true # per-minibatch normalisation of Â = Â_r + Â_e (Tab
 ent_coef: 0.0             # entropy-bonus weight: 0, entropy enters only through Â_e (§4, every source)
 
 # --- optimiser (§2, §4)
-lr: 5.0e-4                # Adam learning rate, constant (Table I)
+lr: 5.0e-4                # Adam learning rate, constant (Table I); or a schedule (docs/training.md)
 adam_eps: 1.0e-5          # SB3's PPO default (§2; the released optimiser states)
 max_grad_norm: 10.0       # global grad-norm clip over actor + critic (Table I)
 

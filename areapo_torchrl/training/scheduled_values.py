@@ -1,0 +1,160 @@
+"""The config values a run may schedule over its frames, and where the recipe sets them between batches.
+
+:data:`SCHEDULED_FIELDS`: the Adam learning rate ``algo.lr`` (every param group), the entropy temperature
+``algo.tau`` (the estimator's τ), and the env's ``env.p_trunc`` (:class:`BernoulliTruncation`), reward weights
+``env.reward.alpha`` / ``q`` / ``r`` (:class:`QuadraticCostReward`) and uptime bonus ``env.reward.uptime_bonus``
+(:class:`UptimeBonus`). Each is a plain value or a schedule (:mod:`areapo_torchrl.training.schedules`).
+
+The env is built with each scheduled value's largest (so that a transform the schedule ever needs, omitted at 0,
+is there); :meth:`RunSchedules.apply` then sets every value for the frames collected so far, before each batch.
+A checkpoint saves the run's resolved schedules (``"schedules"``), so a resumed run follows the same ones.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+from torchrl.envs import EnvBase, TransformedEnv
+
+from areapo_torchrl.objectives.functional import check_temperature
+from areapo_torchrl.training.schedules import Schedule, Value, parse_schedule
+from areapo_torchrl.transforms import BernoulliTruncation, QuadraticCostReward, UptimeBonus
+
+if TYPE_CHECKING:
+    from areapo_torchrl.objectives import AREntropyGAE
+
+__all__ = ["SCHEDULED_FIELDS", "RunSchedules", "ScheduledField", "build_value", "run_schedules"]
+
+
+@dataclass(frozen=True)
+class ScheduledField:
+    """A config field that may follow a schedule: its name, the metric it is logged as, and its size (None for a
+    number, else the length of a list)."""
+
+    name: str
+    metric: str
+    size: int | None = None
+
+    @property
+    def is_env(self) -> bool:
+        return self.name.startswith("env.")
+
+
+SCHEDULED_FIELDS: tuple[ScheduledField, ...] = (
+    ScheduledField("algo.lr", "train/lr"),
+    ScheduledField("algo.tau", "train/tau"),
+    ScheduledField("env.p_trunc", "env/p_trunc"),
+    ScheduledField("env.reward.alpha", "env/reward_alpha"),
+    ScheduledField("env.reward.q", "env/reward_q", size=4),
+    ScheduledField("env.reward.r", "env/reward_r"),
+    ScheduledField("env.reward.uptime_bonus", "env/uptime_bonus"),
+)
+_FIELDS = {f.name: f for f in SCHEDULED_FIELDS}
+
+
+def _spec(cfg: DictConfig, name: str) -> Any:
+    node = OmegaConf.select(cfg, name)
+    return OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
+
+
+def build_value(cfg: DictConfig, name: str) -> Value:
+    """The value the part that holds field ``name`` is built with: a plain value as it is, a schedule's largest
+    (element-wise); :meth:`RunSchedules.apply` sets the scheduled one before each batch."""
+    field = _FIELDS[name]
+    until = int(cfg.algo.total_frames)
+    return parse_schedule(_spec(cfg, name), name=name, size=field.size, until=until).highest()
+
+
+def _transforms(env: EnvBase, kind: type) -> list[Any]:
+    found = []
+    while isinstance(env, TransformedEnv):
+        found.extend(m for m in env.transform.modules() if isinstance(m, kind))
+        env = env.base_env
+    return found
+
+
+class RunSchedules:
+    """A run's schedules, config field → :class:`Schedule`, for every field of :data:`SCHEDULED_FIELDS`."""
+
+    def __init__(self, schedules: Mapping[str, Schedule]) -> None:
+        missing = sorted(set(_FIELDS) - set(schedules))
+        if missing:
+            raise ValueError(f"RunSchedules needs a schedule for each of {sorted(_FIELDS)}; missing {missing}")
+        self.schedules = dict(schedules)
+
+    @classmethod
+    def from_config(cls, cfg: DictConfig, *, begin: int = 0) -> RunSchedules:
+        """The config's schedules; a linear/cosine one without ``begin``/``until`` runs from frame ``begin``
+        (the run's first) to ``algo.total_frames``."""
+        until = int(cfg.algo.total_frames)
+        return cls(
+            {
+                f.name: parse_schedule(_spec(cfg, f.name), name=f.name, size=f.size, begin=begin, until=until)
+                for f in SCHEDULED_FIELDS
+            }
+        )
+
+    @classmethod
+    def from_state_dict(cls, state: Mapping[str, Any]) -> RunSchedules:
+        """Schedules saved by :meth:`state_dict`."""
+        return cls({name: parse_schedule(spec, name=name, size=_FIELDS[name].size) for name, spec in state.items()})
+
+    def state_dict(self) -> dict[str, dict[str, Any]]:
+        return {name: schedule.to_dict() for name, schedule in self.schedules.items()}
+
+    def values(self, frames: int) -> dict[str, Value]:
+        """Every field's value after ``frames`` frames."""
+        return {name: schedule.value(frames) for name, schedule in self.schedules.items()}
+
+    def changing_env_fields(self) -> list[str]:
+        """The env fields whose schedules are not constant (they must be set in the env between batches)."""
+        return [n for n, s in self.schedules.items() if _FIELDS[n].is_env and not s.is_constant]
+
+    def apply(
+        self, frames: int, optimizer: torch.optim.Optimizer, estimator: AREntropyGAE, env: EnvBase | None
+    ) -> dict[str, float]:
+        """Sets the values for ``frames`` frames: Adam's lr (every param group), the estimator's τ and, where their
+        schedules change, the transforms of ``env`` (None: an env in collector workers, whose values must then be
+        constant); returns them as metrics (``train/lr``, ``train/tau``, ``env/p_trunc``, ``env/reward_q0``...)."""
+        values = self.values(frames)
+        for group in optimizer.param_groups:
+            group["lr"] = values["algo.lr"]
+        estimator.tau = check_temperature(values["algo.tau"])
+        changing = self.changing_env_fields()
+        if changing:
+            if env is None:
+                raise ValueError(f"the schedules of {changing} change the env, but it was not given")
+            _set_env_values(env, values)
+        metrics: dict[str, float] = {}
+        for name, value in values.items():
+            metric = _FIELDS[name].metric
+            if isinstance(value, tuple):
+                metrics.update({f"{metric}{i}": v for i, v in enumerate(value)})
+            else:
+                metrics[metric] = value
+        return metrics
+
+
+def _set_env_values(env: EnvBase, values: Mapping[str, Value]) -> None:
+    for transform in _transforms(env, BernoulliTruncation):
+        transform.set_probability(values["env.p_trunc"])
+    for transform in _transforms(env, QuadraticCostReward):
+        transform.set_weights(
+            alpha=values["env.reward.alpha"], q_weights=values["env.reward.q"], r_weight=values["env.reward.r"]
+        )
+    for transform in _transforms(env, UptimeBonus):
+        transform.set_bonus(values["env.reward.uptime_bonus"])
+
+
+def run_schedules(cfg: DictConfig, checkpoint: Mapping[str, Any] | None) -> RunSchedules:
+    """The schedules of a run: a resumed run's (``cfg.resume``) are its checkpoint's (checkpoints written before
+    schedules existed: the config's, from frame 0); a fine-tune's (``cfg.init_from``) are the config's, from the
+    checkpoint's frames; a fresh run's are the config's, from frame 0."""
+    if cfg.resume and checkpoint is not None and "schedules" in checkpoint:
+        return RunSchedules.from_state_dict(checkpoint["schedules"])
+    begin = int(checkpoint["frames"]) if cfg.init_from and checkpoint is not None else 0
+    return RunSchedules.from_config(cfg, begin=begin)
