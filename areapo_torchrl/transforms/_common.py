@@ -47,6 +47,31 @@ def env_generator(transform: Transform) -> torch.Generator | None:
     return getattr(env, "generator", None)
 
 
+def cast_buffer(module: torch.nn.Module, name: str, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+    """``module.<name>.to(dtype, device)``, cached until the buffer changes (in place or reassigned).
+
+    The transforms keep their constants in float64 buffers (exact in ``state_dict``) and compute in the data's
+    dtype; casting them at every step costs a tensor operation each.
+    """
+    buffer = getattr(module, name)
+    version = _version(buffer)
+    cache = module.__dict__.setdefault("_cast_cache", {})
+    hit = cache.get(name)
+    if version is not None and hit is not None and hit[0] is buffer and hit[1:3] == (version, (dtype, device)):
+        return hit[3]
+    value = buffer.to(dtype=dtype, device=device)
+    if version is not None:
+        cache[name] = (buffer, version, (dtype, device), value)
+    return value
+
+
+def _version(x: torch.Tensor) -> int | None:
+    """The in-place version counter of ``x``; None where there is none to trust (inference tensors, compiling)."""
+    if torch.compiler.is_compiling() or x.is_inference():
+        return None
+    return x._version
+
+
 class RandomTransformMixin:
     """Random stream of a transform: its own generator (``generator=`` or ``seed=``), else its base env's
     ``generator`` (reseeded by ``env.set_seed``), else torch's global RNG."""
@@ -70,7 +95,14 @@ class RandomTransformMixin:
         if self._own_generator is None and self._seed is not None:
             self._own_generator = torch.Generator(device=device)
             self._own_generator.manual_seed(self._seed)
-        gen = self._own_generator if self._own_generator is not None else env_generator(self)  # type: ignore[arg-type]
+        gen = self._own_generator
+        if gen is None:
+            # the base env's generator, looked up again only when the transform changes env
+            container = self.__dict__.get("_container")
+            cached = self.__dict__.get("_env_generator_of")
+            if cached is None or cached[0] is not container:
+                cached = self._env_generator_of = (container, env_generator(self))  # type: ignore[arg-type]
+            gen = cached[1]
         if gen is not None and gen.device.type != device.type:
             raise ValueError(
                 f"{type(self).__name__}: its generator is on {gen.device} but the data is on {device}; "
@@ -85,9 +117,21 @@ def partial_reset_rows(tensordict: TensorDictBase | None) -> torch.Tensor | None
     reset = None if tensordict is None else tensordict.get("_reset", None)
     if reset is None:
         return None
+    # the reset transforms each ask for the rows of the same "_reset" tensor: computed once per reset
+    # (cached on the tensor object and its in-place version counter)
+    version = _version(reset)
+    cached = _RESET_ROWS.get("last")
+    if version is not None and cached is not None and cached[0] is reset and cached[1] == version:
+        return cached[2]
     n = tensordict.batch_size.numel()
     rows = reset.reshape(n, -1).any(-1).nonzero().squeeze(1)
-    return None if rows.numel() == n else rows
+    rows = None if rows.numel() == n else rows
+    if version is not None:
+        _RESET_ROWS["last"] = (reset, version, rows)
+    return rows
+
+
+_RESET_ROWS: dict[str, tuple[torch.Tensor, int, torch.Tensor | None]] = {}
 
 
 def apply_to_rows(

@@ -16,6 +16,8 @@ from areapo_torchrl.kinematics import is_up
 
 __all__ = [
     "ENCODINGS",
+    "batch_moments",
+    "combine_moments",
     "encode_angles",
     "encode_observation",
     "normalize_observation",
@@ -57,8 +59,7 @@ def encode_angles(q: torch.Tensor, encoding: str = "realaigym") -> torch.Tensor:
     _check_encoding(encoding)
     if encoding == "realaigym":
         return wrap_angle_realaigym(q)
-    cos, sin = torch.cos(q), torch.sin(q)
-    return torch.stack((cos[..., 0], sin[..., 0], cos[..., 1], sin[..., 1]), -1)
+    return torch.stack((torch.cos(q), torch.sin(q)), -1).flatten(-2)  # [..., 2 joints, (cos, sin)] row-major
 
 
 def normalize_velocity(qd: torch.Tensor, max_velocity: float) -> torch.Tensor:
@@ -92,27 +93,43 @@ def normalize_observation(
     return ((obs - mean) / torch.sqrt(var + eps)).clamp(-clip, clip)
 
 
+def batch_moments(batch: torch.Tensor, dtype: torch.dtype = torch.float64) -> tuple[torch.Tensor, torch.Tensor, int]:
+    """(μ_b, σ²_b, n_b) of ``batch`` [..., D] flattened over its leading dims, in ``dtype``: the mean, the
+    population variance (two-pass, as numpy's var; much faster than ``Tensor.var`` here) and the row count."""
+    flat = batch.reshape(-1, batch.shape[-1]).to(dtype)
+    batch_mean = flat.mean(0)
+    return batch_mean, (flat - batch_mean).square_().mean(0), flat.shape[0]
+
+
+def combine_moments(mean, var, count, batch_mean, batch_var, n_b: int):
+    """The exact parallel update of :func:`update_running_moments` from the batch moments (μ_b, σ²_b, n_b).
+
+    Written with arithmetic operators only, so that it runs on tensors, numpy arrays or floats with the same
+    IEEE results (the transform runs its D-vector maths in numpy on CPU: one call per operation instead of a
+    torch dispatch each). ``count`` and the returned count are numbers or 0-d arrays/tensors.
+    """
+    total = count + n_b
+    delta = batch_mean - mean
+    # n_b/n' as torch evaluates ``int / tensor``: the reciprocal, then the product (the same bits everywhere)
+    new_mean = mean + delta * ((1.0 / total) * n_b)
+    m2 = var * count + batch_var * n_b + delta * delta * count * n_b / total
+    return new_mean, m2 / total, total
+
+
 def update_running_moments(
     mean: torch.Tensor, var: torch.Tensor, count: torch.Tensor | float, batch: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Exact parallel update of cumulative mean and (population) variance (SB3 ``RunningMeanStd.update``).
 
-    With the batch moments (μ_b, σ²_b, n_b) of ``batch`` [..., D] (flattened over its leading dims):
-    ``δ = μ_b − μ``, ``n' = n + n_b``, ``μ' = μ + δ n_b/n'``,
-    ``σ²' = (σ² n + σ²_b n_b + δ² n n_b/n')/n'``. SB3 starts the count at 1e-4.
+    With the batch moments (μ_b, σ²_b, n_b) of ``batch`` [..., D] (flattened over its leading dims;
+    :func:`batch_moments`): ``δ = μ_b − μ``, ``n' = n + n_b``, ``μ' = μ + δ n_b/n'``,
+    ``σ²' = (σ² n + σ²_b n_b + δ² n n_b/n')/n'`` (:func:`combine_moments`). SB3 starts the count at 1e-4.
     """
-    flat = batch.reshape(-1, batch.shape[-1]).to(mean.dtype)
-    n_b = flat.shape[0]
-    if n_b == 0:
-        return mean, var, torch.as_tensor(count, dtype=mean.dtype, device=mean.device)
-    batch_mean = flat.mean(0)
-    batch_var = (flat - batch_mean).square().mean(0)  # two-pass, as numpy's var (much faster than Tensor.var here)
     count = torch.as_tensor(count, dtype=mean.dtype, device=mean.device)
-    total = count + n_b
-    delta = batch_mean - mean
-    new_mean = mean + delta * (n_b / total)
-    m2 = var * count + batch_var * n_b + delta.square() * count * n_b / total
-    return new_mean, m2 / total, total
+    if batch.reshape(-1, batch.shape[-1]).shape[0] == 0:
+        return mean, var, count
+    batch_mean, batch_var, n_b = batch_moments(batch, mean.dtype)
+    return combine_moments(mean, var, count, batch_mean, batch_var, n_b)
 
 
 def wrapped_state_error(state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:

@@ -10,7 +10,7 @@ from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 from torchrl.envs import Transform
 
-from areapo_torchrl.transforms._common import RandomTransformMixin, as_float_vector
+from areapo_torchrl.transforms._common import RandomTransformMixin, as_float_vector, cast_buffer
 
 __all__ = ["RESET_PRESETS", "GaussianReset", "resolve_reset_std"]
 
@@ -77,7 +77,7 @@ class GaussianReset(RandomTransformMixin, Transform):
     def sample(self, shape: Sequence[int], dtype: torch.dtype, device: torch.device) -> torch.Tensor:
         """Draw states [*shape, 4] from N(μ, diag(σ²))."""
         noise = torch.randn((*shape, 4), generator=self.random_generator(device), dtype=dtype, device=device)
-        return self.mean.to(device=device, dtype=dtype) + self.std.to(device=device, dtype=dtype) * noise
+        return cast_buffer(self, "mean", dtype, device) + cast_buffer(self, "std", dtype, device) * noise
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
         state = tensordict_reset.get(self.state_key)

@@ -12,7 +12,7 @@ from torchrl.data import Composite
 from torchrl.envs import Transform
 
 from areapo_torchrl.transforms._common import apply_to_rows, partial_reset_rows
-from areapo_torchrl.transforms.functional import normalize_observation, update_running_moments
+from areapo_torchrl.transforms.functional import batch_moments, combine_moments, normalize_observation
 
 __all__ = ["RunningObservationNorm"]
 
@@ -97,11 +97,22 @@ class RunningObservationNorm(Transform):
         """Add the flat batch ``rows`` of ``obs`` (all when None) to the moments."""
         flat = obs.reshape(-1, self.dim)
         if rows is not None:
-            flat = flat.index_select(0, rows)  # == flat[mask], ~2x faster than boolean indexing on CPU
-        mean, var, count = update_running_moments(self.mean, self.var, self.count, flat)
-        self.mean.copy_(mean)
-        self.var.copy_(var)
-        self.count.copy_(count)
+            if rows.numel() == 0:
+                return
+            if rows.numel() < flat.shape[0]:  # (all rows: the same data without the copy)
+                flat = flat.index_select(0, rows)  # == flat[mask], ~2x faster than boolean indexing on CPU
+        batch_mean, batch_var, n_b = batch_moments(flat, self.mean.dtype)
+        if self.mean.device.type == "cpu" and not torch.compiler.is_compiling():
+            # the D-vector update in numpy on the buffers' memory: the same IEEE maths as in torch, without a
+            # torch dispatch (~5 us on this CPU) for each of its ~15 operations
+            mean, var, count = self.mean.numpy(), self.var.numpy(), self.count.numpy()
+            new = combine_moments(mean, var, count.item(), batch_mean.numpy(), batch_var.numpy(), n_b)
+            mean[...], var[...], count[...] = new
+            return
+        new_mean, new_var, new_count = combine_moments(self.mean, self.var, self.count, batch_mean, batch_var, n_b)
+        self.mean.copy_(new_mean)
+        self.var.copy_(new_var)
+        self.count.copy_(new_count)
 
     def export_statistics(self) -> dict[str, torch.Tensor | float]:
         """``{"mean", "var", "count", "eps", "clip"}``: the policy bundle's ``obs_norm`` (tensor copies)."""
@@ -150,7 +161,7 @@ class RunningObservationNorm(Transform):
         self._check_obs(obs)
         if not self.frozen:
             done = next_tensordict.get(self.done_key, None)
-            self._update_rows(obs, None if done is None else (~done).reshape(-1).nonzero().squeeze(1))
+            self._update_rows(obs, None if done is None else done.reshape(-1).logical_not().nonzero().squeeze(1))
         next_tensordict.set(key, self.normalize(obs))
         return next_tensordict
 

@@ -11,7 +11,7 @@ from tensordict.utils import NestedKey
 from torchrl.data import Composite, Unbounded
 from torchrl.envs import Transform
 
-from areapo_torchrl.transforms._common import as_float_vector
+from areapo_torchrl.transforms._common import as_float_vector, cast_buffer
 from areapo_torchrl.transforms.functional import quadratic_cost_reward
 
 __all__ = ["REWARD_PRESETS", "QuadraticCostReward"]
@@ -77,14 +77,9 @@ class QuadraticCostReward(Transform):
 
     def reward(self, state: torch.Tensor, torque: torch.Tensor) -> torch.Tensor:
         """r [..., 1] for states [..., 4] and applied torques [..., k]."""
-        return quadratic_cost_reward(
-            state,
-            torque,
-            self.goal.to(state.dtype),
-            self.q_weights.to(state.dtype),
-            self.r_weight,
-            self.alpha,
-        )
+        goal = cast_buffer(self, "goal", state.dtype, state.device)
+        q_weights = cast_buffer(self, "q_weights", state.dtype, state.device)
+        return quadratic_cost_reward(state, torque, goal, q_weights, self.r_weight, self.alpha)
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
         state_key, torque_key = self.in_keys
