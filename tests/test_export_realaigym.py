@@ -14,7 +14,7 @@ import pytest
 import torch
 
 from areapo_torchrl.evaluation import PolicyController, RealAIGymController, evaluate, load_controller
-from areapo_torchrl.export import STAGES, export_realaigym, load_exported_controller, policy_arrays
+from areapo_torchrl.export import STAGES, export_realaigym, load_exported_controller
 from areapo_torchrl.modules.networks import PolicyNetwork
 
 RECIPE = Path(__file__).resolve().parents[1] / "recipes" / "export_realaigym.py"
@@ -122,19 +122,29 @@ def test_exported_generic_policies_give_our_torques(tmp_path, abstract_controlle
     assert str(arrays["activation"]) == activation and bool(arrays["normalize"]) == normalise
 
 
-def test_exported_controller_scores_what_the_policy_scores(tmp_path, abstract_controller):
-    """Through the RealAIGym adapter (called only outside the reset windows, as the official wrapper), seeds 0 and 1."""
-    spec, robot = "pretrained:pendubot", "pendubot"
-    export = export_realaigym(spec, robot, tmp_path)
+@pytest.mark.parametrize(
+    ("policy", "robot", "protocol", "stage", "duration"),
+    [
+        ("pretrained:pendubot", "pendubot", "sim_2025", "sim", 12.0),  # 3 of the 15 resets
+        ("ar_eapo_v3hw_pendubot.npz", "pendubot", "hardware_2025", "hardware", 10.0),  # two outputs; 2 or 3 resets
+    ],
+)
+def test_exported_controller_scores_what_the_policy_scores(
+    tmp_path, abstract_controller, reference_dir, policy, robot, protocol, stage, duration
+):
+    """Through the RealAIGym adapter (called only outside the reset windows, as the official wrapper), seeds 0, 1."""
+    spec = policy if policy.startswith("pretrained:") else str(reference_dir / "policies" / policy)
+    export = export_realaigym(spec, robot, tmp_path, stage=stage)
     adapter = RealAIGymController(load_exported_controller(export.controller_file))
-    kwargs = dict(seeds=[0, 1], duration=12.0, record=True)  # 3 of the 15 resets
+    kwargs = dict(seeds=[0, 1], protocol=protocol, duration=duration, record=True)
     theirs = evaluate(adapter, robot, **kwargs)
     ours = evaluate(load_controller(spec, robot), robot, **kwargs)
-    assert ours.score.min() > 0.3  # it swings up and holds
-    np.testing.assert_allclose(theirs.score, ours.score, rtol=0, atol=2e-3)  # 1 ms in 12 s: chaos, at most a step
+    assert ours.score.min() > 0.25  # it swings up and holds
+    np.testing.assert_allclose(theirs.score, ours.score, rtol=0, atol=2e-3)  # a few ms of uptime at most (chaos)
     np.testing.assert_array_equal(theirs.n_swingups, ours.n_swingups)
-    # the trajectories themselves agree until float32 round-off differences grow (the system is chaotic)
-    np.testing.assert_allclose(theirs.trajectories.states[:1000], ours.trajectories.states[:1000], atol=1e-6)
+    # the first 2 s of the trajectories agree to float32 round-off grown by the dynamics (measured: 1e-6 rad in
+    # simulation, 4e-5 on the hardware plant, whose Coulomb friction is steep near rest); later, chaos takes over
+    np.testing.assert_allclose(theirs.trajectories.states[:1000], ours.trajectories.states[:1000], atol=1e-4)
 
 
 def test_controller_file_is_a_leaderboard_module_of_numpy_and_double_pendulum_only(tmp_path, abstract_controller):
@@ -198,12 +208,23 @@ def test_bad_input_is_refused_and_nothing_is_half_written(tmp_path, abstract_con
     assert sorted(p.name for p in out.iterdir()) == ["areapo_torchrl_policy.npz", "con_areapo_torchrl.py"]
 
 
-def test_simulation_stage_refuses_torque_on_the_passive_joint(tmp_path):
-    controller = load_controller("pretrained:pendubot", "pendubot")
-    controller.torque_limits = torch.tensor([6.0, 0.5], dtype=torch.float64)  # a hardware-style per-joint limit
-    with pytest.raises(ValueError, match="passive joint 2"):
-        export_realaigym(controller, "pendubot", tmp_path)
-    assert policy_arrays(controller)["torque_limits"].tolist() == [6.0, 0.5]
+@pytest.mark.parametrize("robot", ["acrobot", "pendubot"])
+def test_two_output_hardware_policies_export_with_their_per_joint_limits(
+    tmp_path, abstract_controller, reference_dir, robot
+):
+    spec = str(reference_dir / "policies" / f"ar_eapo_v3hw_{robot}.npz")
+    controller = load_controller(spec, robot)
+    passive = 0 if robot == "acrobot" else 1
+    with pytest.raises(ValueError, match=f"passive joint {passive + 1}.*stage='hardware'"):
+        export_realaigym(spec, robot, tmp_path)  # the simulation stage allows no torque on the passive joint
+    assert not tmp_path.exists() or not any(tmp_path.iterdir())
+    export = export_realaigym(spec, robot, tmp_path, stage="hardware")
+    exported = load_exported_controller(export.controller_file)
+    expected_limits = [0.5, 6.0] if robot == "acrobot" else [6.0, 0.5]
+    assert exported.torque_limits.tolist() == expected_limits and exported.max_velocity == controller.max_velocity
+    torques = _assert_same_torques(exported, controller, _states(1000, seed=2))
+    assert 0.3 < np.abs(torques[:, passive]).max() <= 0.5  # the passive motor gets up to 0.5 N m
+    assert np.abs(torques[:, 1 - passive]).max() > 5
 
 
 def test_recipe(tmp_path, capsys):

@@ -115,13 +115,9 @@ def _policy_layers(network: PolicyNetwork) -> list[nn.Linear]:
 
 
 def _torque_limits(controller: nn.Module) -> np.ndarray:
-    """The per-joint torque limits τ_max [2] of a policy controller: ``torque = torque_limits · tanh(μ(o))``."""
-    limits = getattr(controller, "torque_limits", None)
-    if limits is None:
-        limits = controller.torque_vector  # one-output controller: max_torque on the actuated joint, 0 on the other
-    limits = (limits.detach().cpu().numpy() if isinstance(limits, torch.Tensor) else np.asarray(limits)).astype(
-        np.float64
-    )
+    """The per-joint torque limits τ_max [2] of a policy controller: ``torque = torque_limits · tanh(μ(o))`` (a
+    one-output policy has its ``max_torque`` on the actuated joint and 0 on the other)."""
+    limits = _tensor_array(controller.torque_limits, np.float64)
     if limits.shape != (2,) or not np.all(np.isfinite(limits)) or np.any(limits < 0):
         raise ValueError(f"torque limits must be 2 finite numbers >= 0 (N m, per joint), got {limits}")
     return limits
