@@ -12,6 +12,7 @@ import numpy as np
 import torch
 
 from areapo_torchrl.evaluation.controllers import check_robot, load_controller
+from areapo_torchrl.evaluation.plant import EvaluationPlant
 from areapo_torchrl.evaluation.protocol import Protocol, get_protocol
 from areapo_torchrl.evaluation.rollout import Trajectories, simulate
 from areapo_torchrl.evaluation.schedule import DisturbanceSchedule, check_seeds
@@ -167,6 +168,7 @@ def evaluate(
     device: torch.device | str | None = None,
     progress: bool = False,
     record: bool | Sequence[int] | None = None,
+    plant: EvaluationPlant | None = None,
 ) -> EvaluationResult:
     """Score ``controller`` on ``robot`` under ``protocol`` for each seed, all trials in one batch.
 
@@ -174,7 +176,8 @@ def evaluate(
     ``schedule``: ``"official"`` (seed s = the official evaluator after ``np.random.seed(s)``), ``"torch"``, or a
     :class:`DisturbanceSchedule` (then ``seeds`` is optional). ``duration`` (default: the protocol's 60 s) shortens
     or lengthens the trials; the resets stay where the 60 s protocol puts them, and ``score = uptime / duration``.
-    ``record`` (True or trial indices) keeps their time series in ``result.trajectories``.
+    ``record`` (True or trial indices) keeps their time series in ``result.trajectories``. ``plant`` replaces the
+    simulated plant (see :func:`~.rollout.simulate`; the robustness evaluation's per-trial perturbed plants).
     """
     check_robot(robot)
     protocol = get_protocol(protocol)
@@ -190,7 +193,9 @@ def evaluate(
     schedule = make_schedule(schedule, seeds, protocol)
     if device is not None:
         schedule = schedule.to(device)
-    rollout = simulate(controller, schedule, protocol, duration=duration, record=record, progress=progress)
+    rollout = simulate(
+        controller, schedule, protocol, duration=duration, record=record, progress=progress, plant=plant
+    )
     up_time = uptime(rollout.t, rollout.up).cpu().numpy()
     swingups = count_swingups(rollout.t, rollout.up, protocol.swingup_deadtime).numpy()
     return EvaluationResult(

@@ -149,12 +149,15 @@ def simulate(
     progress: bool = False,
     description: str = "evaluating",
     initial_state: torch.Tensor | None = None,
+    plant: EvaluationPlant | None = None,
 ) -> Rollout:
     """Run ``len(schedule)`` trials of ``protocol`` around ``controller`` (batched state [N, 4] → torque [N, 2]).
 
     ``duration`` defaults to the protocol's ``t_final``; ``record`` (True, or batch indices) keeps the time series
     of those trials; ``progress`` shows a tqdm bar (simulated seconds per second and the running mean score);
-    ``initial_state`` [N, 4] replaces the protocol's start at rest hanging down (x = 0).
+    ``initial_state`` [N, 4] replaces the protocol's start at rest hanging down (x = 0). ``plant`` replaces the
+    simulated plant (default: the protocol's), e.g. a :class:`~.plant.PerturbedPlant` with its own parameters per
+    trial; the reset controller's gravity compensation and the score's kinematics stay the protocol's model.
     """
     protocol = get_protocol(protocol)
     duration = protocol.t_final if duration is None else float(duration)
@@ -162,7 +165,16 @@ def simulate(
     t_grid = time_grid(duration, protocol.dt)
     n_steps, n_trials = len(t_grid) - 1, len(schedule)
     recorded = _record_indices(record, n_trials)
-    plant = EvaluationPlant(protocol.plant_params(), protocol.dt)
+    if plant is None:
+        plant = EvaluationPlant(protocol.plant_params(), protocol.dt)
+    elif not isinstance(plant, EvaluationPlant):
+        raise TypeError(f"plant must be an EvaluationPlant (or None: the protocol's), got {type(plant).__name__}")
+    elif plant.dt != protocol.dt or getattr(plant, "n_trials", n_trials) != n_trials:
+        raise ValueError(
+            f"the plant steps dt={plant.dt} for {getattr(plant, 'n_trials', 'any number of')} trials; protocol "
+            f"{protocol.name!r} needs dt={protocol.dt} and the schedule has {n_trials} trials"
+        )
+    plant.reset()
     reset_controller = ResetController(controller, schedule, protocol, device=device)
     scorer = _Scorer(protocol, n_steps + 1, n_trials, device)
     chunk = max(1, round(CHUNK_SECONDS / protocol.dt))
