@@ -16,6 +16,14 @@ device: cpu                    # cpu | cuda | null
 threads: null                  # torch intra-op threads (null: torch's default)
 output: results.json           # relative to the current directory; plots are saved next to it
 progress: true                 # tqdm bar: simulated seconds per second and the running score
+backend: local                 # local (one batched simulation) | ray: the seeds split over Ray tasks, merged into
+                               #   the same results (pip install -e ".[distributed]"; docs/distributed.md)
+ray:                           # backend=ray only
+  shards: null                 # Ray tasks (contiguous blocks of seeds); null: one per CPU of the Ray cluster
+  num_cpus_per_shard: 1
+  init_config:                 # ray.init() arguments when no Ray runtime is up yet
+    address: null              #   null: a local Ray instance; auto: join the cluster of `ray start --head`
+    num_cpus: null             #   local instance only: CPUs it offers (null: all of this machine's)
 plots:
   enabled: true                # <output stem>_timeseries.png (best trial) and <output stem>_scores.png
   max_recorded_trials: 100     # keep time series of at most this many trials (the best of them is plotted)

@@ -1,6 +1,7 @@
 """Evaluate a controller under the AI Olympics 2025 (ICRA) protocol and save JSON, a table and plots.
 
     python recipes/evaluate.py robot=acrobot policy=<spec> seeds=[0,1,2] schedule=official output=results.json
+    python recipes/evaluate.py robot=acrobot policy=<spec> seeds=1000 backend=ray   # the seeds sharded over Ray
 
 ``policy`` is ``zero``, ``lqr``, ``pretrained:<robot>``, a released ``*.npz`` policy or a checkpoint holding a policy
 bundle under ``"policy"`` (see ``configs/evaluate.yaml``). Exit status: 0 ok, 2 bad input (policy spec, robot,
@@ -42,6 +43,16 @@ def _policy_label(spec: str) -> str:
     return Path(spec).name if ("/" in spec or spec.endswith((".npz", ".pt"))) else spec
 
 
+def _backend(cfg: DictConfig) -> dict:
+    """``evaluate``'s ``backend`` and ``backend_options`` from ``backend`` and ``ray.*`` (configs/evaluate.yaml)."""
+    backend = cfg.get("backend", "local")
+    if backend != "ray":
+        return {"backend": backend}
+    ray_cfg = OmegaConf.to_container(cfg.ray, resolve=True)
+    options = {"shards": ray_cfg["shards"], "num_cpus_per_shard": float(ray_cfg["num_cpus_per_shard"])}
+    return {"backend": backend, "backend_options": {**options, "ray_init_config": ray_cfg["init_config"]}}
+
+
 def run(cfg: DictConfig) -> int:
     """The recipe; returns the exit status."""
     seeds_cfg = cfg.seeds
@@ -74,8 +85,9 @@ def run(cfg: DictConfig) -> int:
             device=device,
             progress=bool(cfg.progress),
             record=record,
+            **_backend(cfg),
         )
-    except ValueError as error:
+    except (ValueError, ImportError) as error:  # ImportError: backend=ray without the 'distributed' extra
         return _fail(str(error), EXIT_BAD_INPUT)
     summary = result.to_dict()
     summary["controller"] = str(cfg.policy)

@@ -18,9 +18,10 @@ from areapo_torchrl.evaluation.rollout import Trajectories, simulate
 from areapo_torchrl.evaluation.schedule import DisturbanceSchedule, check_seeds
 from areapo_torchrl.evaluation.score import count_swingups, uptime
 
-__all__ = ["SCHEDULES", "EvaluationResult", "evaluate", "make_schedule"]
+__all__ = ["BACKENDS", "SCHEDULES", "EvaluationResult", "evaluate", "make_schedule"]
 
 SCHEDULES: tuple[str, ...] = ("official", "torch")
+BACKENDS: tuple[str, ...] = ("local", "ray")  # in-process, or sharded over Ray tasks (evaluation/sharding.py)
 
 
 def make_schedule(
@@ -168,6 +169,8 @@ def evaluate(
     device: torch.device | str | None = None,
     progress: bool = False,
     record: bool | Sequence[int] | None = None,
+    backend: str = "local",
+    backend_options: Mapping[str, Any] | None = None,
     plant: EvaluationPlant | None = None,
 ) -> EvaluationResult:
     """Score ``controller`` on ``robot`` under ``protocol`` for each seed, all trials in one batch.
@@ -178,7 +181,32 @@ def evaluate(
     or lengthens the trials; the resets stay where the 60 s protocol puts them, and ``score = uptime / duration``.
     ``record`` (True or trial indices) keeps their time series in ``result.trajectories``. ``plant`` replaces the
     simulated plant (see :func:`~.rollout.simulate`; the robustness evaluation's per-trial perturbed plants).
+    ``backend="ray"`` splits the trials over Ray tasks and merges their results (the same per-seed scores;
+    ``backend_options``: ``shards``, ``num_cpus_per_shard``, ``ray_init_config`` of
+    :func:`~areapo_torchrl.evaluation.sharding.evaluate_sharded`; docs/distributed.md).
     """
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; allowed: {list(BACKENDS)}")
+    if plant is not None and backend != "local":
+        raise ValueError(f"plant= needs backend='local' (one process holds the per-trial plant), got {backend!r}")
+    if backend == "ray":
+        from areapo_torchrl.evaluation.sharding import evaluate_sharded
+
+        options = dict(backend_options or {})
+        return evaluate_sharded(
+            controller,
+            robot,
+            seeds,
+            schedule=schedule,
+            protocol=protocol,
+            duration=duration,
+            device=device,
+            progress=progress,
+            record=record,
+            **options,
+        )
+    if backend_options:
+        raise ValueError(f"backend_options are for backend='ray', got {dict(backend_options)!r} with backend='local'")
     check_robot(robot)
     protocol = get_protocol(protocol)
     duration = protocol.t_final if duration is None else float(duration)

@@ -14,7 +14,7 @@ from typing import Any
 import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict.nn import TensorDictModule
-from torchrl.collectors import Collector, MultiSyncCollector
+from torchrl.collectors import BaseCollector, Collector, MultiSyncCollector
 from torchrl.data import LazyTensorStorage, SamplerWithoutReplacement, TensorDictReplayBuffer
 from torchrl.envs import EnvBase, TransformedEnv
 from torchrl.modules import ProbabilisticActor
@@ -35,8 +35,10 @@ __all__ = [
     "make_logger",
     "make_loss",
     "make_optimizer",
+    "make_ray_collector",
     "make_replay_buffer",
     "policy_network",
+    "ray_remote_config",
     "worker_seed",
 ]
 
@@ -188,15 +190,18 @@ def make_optimizer(cfg: DictConfig, loss: AREAPOLoss) -> torch.optim.Adam:
 
 def make_collector(
     cfg: DictConfig, env: EnvBase, actor: ProbabilisticActor, *, total_frames: int
-) -> Collector | MultiSyncCollector:
+) -> BaseCollector:
     """The collector: ``collector=single`` → a direct ``Collector`` over ``env``; ``collector=multi_sync`` →
     a ``MultiSyncCollector`` whose workers each build a batched env of ``num_envs / num_workers`` envs
-    (``env`` then only provides the specs). Policy sampling (exploration RANDOM), ``num_envs × rollout_steps``
+    (``env`` then only provides the specs); ``collector=ray`` → the same split over Ray actors
+    (:func:`make_ray_collector`). Policy sampling (exploration RANDOM), ``num_envs × rollout_steps``
     frames per batch, no trajectory ids (unused)."""
     frames_per_batch = int(cfg.algo.num_envs) * int(cfg.algo.rollout_steps)
     common = {"frames_per_batch": frames_per_batch, "total_frames": total_frames}
     if cfg.collector.name == "single":
         return Collector(env, actor, track_traj_ids=False, **common)
+    if cfg.collector.name == "ray":
+        return make_ray_collector(cfg, actor, **common)
     from torchrl.weight_update import SharedMemWeightSyncScheme
 
     return MultiSyncCollector(
@@ -207,6 +212,48 @@ def make_collector(
         weight_sync_schemes={"policy": SharedMemWeightSyncScheme(atomic=True)},
         **common,
     )
+
+
+def ray_remote_config(cfg: DictConfig) -> dict[str, Any]:
+    """Ray resources of one collector actor: ``collector.num_cpus_per_worker``, ``num_gpus_per_worker`` and
+    ``memory_per_worker`` (bytes; null reserves none)."""
+    c = cfg.collector
+    remote: dict[str, Any] = {"num_cpus": float(c.num_cpus_per_worker), "num_gpus": float(c.num_gpus_per_worker)}
+    if c.memory_per_worker is not None:
+        remote["memory"] = int(c.memory_per_worker)
+    return remote
+
+
+def make_ray_collector(
+    cfg: DictConfig, actor: ProbabilisticActor, *, frames_per_batch: int, total_frames: int
+) -> BaseCollector:
+    """``collector=ray``: torchrl's ``RayCollector`` (``Collector(backend="ray", sync=True)``) with
+    ``collector.num_workers`` Ray actors, each a direct ``Collector`` over a batched env of
+    ``num_envs / num_workers`` envs seeded like ``multi_sync``'s workers (:func:`env_constructors`), reserving
+    :func:`ray_remote_config`. Every batch waits for all actors and stacks their rollouts (``[workers, envs, T]``).
+    Joins the process's Ray runtime if one is up, else ``ray.init(**collector.ray_init_config)`` (docs/distributed.md).
+    Policy weights go to the actors with ``update_policy_weights_()`` (Ray object store), once here and after every
+    update."""
+    from areapo_torchrl.distributed import ray_init_kwargs, require_ray
+
+    require_ray("collector=ray")
+    init_config = OmegaConf.to_container(cfg.collector.ray_init_config, resolve=True)
+    collector = Collector(
+        env_constructors(cfg),
+        actor,
+        backend="ray",
+        sync=True,
+        backend_options={
+            "collector_class": Collector,
+            "collector_kwargs": {"track_traj_ids": False},
+            "ray_init_config": ray_init_kwargs(init_config),
+            "remote_configs": ray_remote_config(cfg),
+        },
+        frames_per_batch=frames_per_batch,
+        total_frames=total_frames,
+    )
+    collector.update_policy_weights_()  # connects the weight sync; the actors then hold the learner's weights
+    return collector
 
 
 def make_replay_buffer(cfg: DictConfig) -> TensorDictReplayBuffer:

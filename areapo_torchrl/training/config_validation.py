@@ -21,7 +21,7 @@ from areapo_torchrl.transforms.functional import ENCODINGS
 
 ACTIVATIONS = ("relu", "tanh", "elu", "silu", "leaky_relu")
 LOG_PROB_MODES = ("sb3", "torchrl")
-COLLECTORS = ("single", "multi_sync")
+COLLECTORS = ("single", "multi_sync", "ray")
 LOGGER_BACKENDS = ("wandb", "csv", "none")
 WANDB_MODES = ("offline",)
 EVAL_KINDS = ("realai", "mean_reward")
@@ -241,12 +241,17 @@ def validate_config(cfg: DictConfig) -> DictConfig:
                     f"{name}: must be constant with collector={c.get('collector.name')} (its envs live in worker "
                     "processes, where a schedule cannot reach them); use collector=single to schedule env values"
                 )
-    if c.get("collector.name") == "multi_sync" and workers and num_envs and rollout_steps:
+    if c.get("collector.name") in ("multi_sync", "ray") and workers and num_envs and rollout_steps:
         if num_envs % workers:
             c.errors.append(
                 f"collector.num_workers: must divide algo.num_envs = {num_envs} (each worker holds "
                 f"num_envs / num_workers envs), got {workers}"
             )
+    if c.get("collector.name") == "ray":
+        c.positive("collector.num_cpus_per_worker")
+        c.non_negative("collector.num_gpus_per_worker")
+        c.check("collector.memory_per_worker", lambda v: v is None or (_is_int(v) and v >= 1), "null or bytes >= 1")
+        c.check("collector.ray_init_config", lambda v: isinstance(v, DictConfig), "a mapping of ray.init arguments")
 
     # --- logger
     backend = c.one_of("logger.backend", LOGGER_BACKENDS)

@@ -65,6 +65,11 @@ RESUME_MAY_DIFFER = (
     "logger",
     "device.num_threads",
     "algo.total_frames",
+    # where and with what resources collector=ray runs (a local instance or a cluster) does not change the run
+    "collector.ray_init_config",
+    "collector.num_cpus_per_worker",
+    "collector.num_gpus_per_worker",
+    "collector.memory_per_worker",
     "robot.hardware",  # acts only through the env.* fields that interpolate it, which are compared (resolved)
 )
 
@@ -173,28 +178,43 @@ def _normalizer_prefix(env: EnvBase) -> str | None:
     return None
 
 
+def _worker_states(state: Any) -> list[dict[str, Any]]:
+    """The per-worker collector states in a multi-worker collector's ``state_dict()``: ``MultiSyncCollector``'s
+    ``{"worker0": ..., "worker1": ...}`` or ``RayCollector``'s list (one per actor)."""
+    if isinstance(state, list):
+        return state
+    return [worker for name, worker in state.items() if name.startswith("worker")]
+
+
 def pull_worker_statistics(collector: BaseCollector, env: EnvBase) -> None:
-    """Multi-process collectors: copy worker 0's observation statistics into ``env``'s normaliser (the one the
-    checkpoint and the policy bundle read). No-op for the direct collector, whose env *is* ``env``."""
+    """Multi-worker collectors (``multi_sync``, ``ray``): copy worker 0's observation statistics into ``env``'s
+    normaliser (the one the checkpoint and the policy bundle read). No-op for the direct collector, whose env *is*
+    ``env``."""
     prefix = _normalizer_prefix(env)
     if isinstance(collector, Collector) or prefix is None:
         return
-    worker = collector.state_dict()["worker0"]["env_state_dict"]
+    worker = _worker_states(collector.state_dict())[0]["env_state_dict"]
     start = f"{prefix}."
     observation_normalizer(env).load_state_dict({k[len(start) :]: v for k, v in worker.items() if k.startswith(start)})
 
 
 def push_worker_statistics(collector: BaseCollector, env: EnvBase) -> None:
-    """Multi-process collectors: load ``env``'s observation statistics into every worker (after a resume)."""
+    """Multi-worker collectors: load ``env``'s observation statistics into every worker (after a resume or a warm
+    start). Ray actors hold their own copy of the policy: they also get the (restored) learner's weights."""
     prefix = _normalizer_prefix(env)
-    if isinstance(collector, Collector) or prefix is None:
+    if isinstance(collector, Collector):
         return
-    stats = observation_normalizer(env).state_dict()
     state = collector.state_dict()
-    for name, worker in state.items():
-        if name.startswith("worker"):
+    separate_policies = isinstance(state, list)  # RayCollector; MultiSyncCollector's workers share the memory
+    if prefix is not None:
+        stats = observation_normalizer(env).state_dict()
+        for worker in _worker_states(state):
             worker["env_state_dict"].update({f"{prefix}.{k}": v.clone() for k, v in stats.items()})
-    collector.load_state_dict(state)
+            if separate_policies:
+                worker.pop("policy_state_dict", None)  # sent below, from the learner
+        collector.load_state_dict(state)
+    if separate_policies:
+        collector.update_policy_weights_()
 
 
 # --------------------------------------------------------------------------------------------- save

@@ -3,7 +3,6 @@
 # Worth it only when the env, not the SGD update, is the bottleneck (e.g. a slower plant or a GPU learner).
 # Each worker keeps its own observation-normalisation statistics; the checkpoint and the policy bundle take
 # worker 0's. Resume restores weights, optimiser, gains, normaliser and RNG, but workers restart their episodes.
-# Beyond one machine: torchrl's Ray / torch.distributed collectors (Collector(backend="ray" | "distributed")),
-# see the training README.
+# Beyond one machine: collector=ray (torchrl's RayCollector, the same split over Ray actors), docs/distributed.md.
 name: multi_sync
 num_workers: 2

@@ -1,0 +1,17 @@
+# torchrl's Ray collector (Collector(backend="ray", sync=True) -> RayCollector): num_workers Ray actors, each a
+# direct Collector over a batched env of algo.num_envs / num_workers envs (seeded like multi_sync's workers); every
+# iteration waits for all of them and stacks their frames (algo.num_envs x algo.rollout_steps). The learner stays
+# in the driver; new weights reach the actors through Ray's object store after each update.
+# Each worker keeps its own observation-normalisation statistics; the checkpoint and the policy bundle take
+# worker 0's, and a resume pushes them (and the restored weights) back to every worker. Workers restart their
+# episodes on resume. Needs the extra: pip install -e ".[distributed]". See docs/distributed.md.
+name: ray
+num_workers: 2             # Ray collector actors (must divide algo.num_envs)
+num_cpus_per_worker: 1     # Ray CPUs reserved per actor (it also sets the actor's torch threads)
+num_gpus_per_worker: 0     # Ray GPUs per actor (fractions allowed); the learner's device is device.name
+memory_per_worker: null    # bytes of Ray memory reserved per actor; null reserves none
+ray_init_config:           # arguments of ray.init(), used only when no Ray runtime is up in the process yet
+  address: null            #   null: start a local Ray instance; auto: join the cluster of `ray start --head`;
+                           #   ray://<head>:10001: Ray Client to a remote head
+  num_cpus: null           #   local instance only: CPUs it offers (null: all of this machine's)
+  include_dashboard: false
