@@ -120,6 +120,18 @@ def test_exported_generic_policies_give_our_torques(tmp_path, abstract_controlle
     _assert_same_torques(exported, load_controller(bundle, "acrobot"), _states(500, seed=1))
     arrays = np.load(export.weights_file, allow_pickle=False)
     assert str(arrays["activation"]) == activation and bool(arrays["normalize"]) == normalise
+    assert str(arrays["source"]) == "policy bundle"
+
+
+def test_a_checkpoint_path_exports_like_its_bundle(tmp_path, abstract_controller):
+    bundle = _random_bundle("pendubot", "relu", "trig", True, seed=3)
+    path = tmp_path / "run" / "best.pt"
+    path.parent.mkdir()
+    torch.save({"policy": bundle}, path)
+    export = export_realaigym(path, "pendubot", tmp_path / "out")
+    exported = load_exported_controller(export.controller_file)
+    _assert_same_torques(exported, load_controller(bundle, "pendubot"), _states(200, seed=4))
+    assert exported.encoding == "trig" and f"source = {str(path)!r}" in export.controller_file.read_text()
 
 
 @pytest.mark.parametrize(
@@ -215,7 +227,7 @@ def test_two_output_hardware_policies_export_with_their_per_joint_limits(
     spec = str(reference_dir / "policies" / f"ar_eapo_v3hw_{robot}.npz")
     controller = load_controller(spec, robot)
     passive = 0 if robot == "acrobot" else 1
-    with pytest.raises(ValueError, match=f"passive joint {passive + 1}.*stage='hardware'"):
+    with pytest.raises(ValueError, match=f"passive joint {passive + 1}.*--stage hardware"):
         export_realaigym(spec, robot, tmp_path)  # the simulation stage allows no torque on the passive joint
     assert not tmp_path.exists() or not any(tmp_path.iterdir())
     export = export_realaigym(spec, robot, tmp_path, stage="hardware")

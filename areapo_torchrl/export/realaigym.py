@@ -263,8 +263,11 @@ def export_realaigym(
         raise FileExistsError(f"refusing to overwrite {existing} (pass force=True / --force to replace)")
     if output_dir.exists() and not output_dir.is_dir():
         raise NotADirectoryError(f"output {output_dir} exists and is not a directory")
-    source = str(policy) if isinstance(policy, (str, os.PathLike)) else type(policy).__name__
-    controller = policy if isinstance(policy, nn.Module) else load_controller(policy, robot)
+    if isinstance(policy, nn.Module):
+        controller, source = policy, type(policy).__name__
+    else:
+        controller = load_controller(policy, robot)
+        source = "policy bundle" if isinstance(policy, Mapping) else str(policy)
     if getattr(controller, "robot", robot) != robot:
         raise ValueError(f"the policy is a {controller.robot} policy, but robot={robot!r}")
     arrays = policy_arrays(controller, source=source)
@@ -272,7 +275,8 @@ def export_realaigym(
     if stage == "sim" and arrays["torque_limits"][passive] > 0:
         raise ValueError(
             f"the simulation stage allows no torque on the {robot}'s passive joint {passive + 1}, but this policy's "
-            f"torque limits are {arrays['torque_limits'].tolist()} N m: export it with stage='hardware'"
+            f"torque limits are {arrays['torque_limits'].tolist()} N m: export it for the hardware stage "
+            "(stage='hardware', --stage hardware)"
         )
     text = render_controller_file(
         name=name,
