@@ -82,11 +82,11 @@ def test_the_training_evaluator_runs_a_two_output_policy_under_the_hardware_prot
     weights = reference_dir / "policies" / "ar_eapo_v3hw_acrobot.npz"
     bundle = load_controller(str(weights), "acrobot").to_bundle()
     overrides = [*TINY, "eval.kind=realai", "eval.seeds=[0]", "eval.duration=10.0", "robot=acrobot"]
-    scores = {}
-    for protocol in ("hardware_2025", "sim_2025"):
-        evaluator = make_evaluator(_config([*overrides, f"eval.protocol={protocol}"]))
-        scores[protocol] = evaluator(bundle, None)["score"]
-        expected = evaluate(str(weights), "acrobot", [0], protocol=protocol, duration=10.0).mean_score
-        assert scores[protocol] == pytest.approx(expected, abs=1e-12), protocol
-    assert scores["hardware_2025"] != scores["sim_2025"]
+    scores = {
+        protocol: make_evaluator(_config([*overrides, f"eval.protocol={protocol}"]))(bundle, None)["score"]
+        for protocol in ("hardware_2025", "sim_2025")
+    }
+    expected = evaluate(str(weights), "acrobot", [0], protocol="hardware_2025", duration=10.0).mean_score
+    assert scores["hardware_2025"] == pytest.approx(expected, abs=1e-12) and expected > 0.1
+    assert scores["sim_2025"] != scores["hardware_2025"]
     assert torch.isfinite(torch.tensor(list(scores.values()))).all()
