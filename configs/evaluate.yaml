@@ -6,7 +6,8 @@ defaults:
   - override hydra/job_logging: none     # no log files; the recipe prints
   - override hydra/hydra_logging: none
 
-# zero | lqr | pretrained:<robot> | path/to/released.npz | path/to/checkpoint.pt (policy bundle under "policy")
+# zero | lqr | pretrained:<robot> | path/to/released.npz (the authors' v2/v3 and two-output hardware v3hw weights) |
+#   path/to/checkpoint.pt (policy bundle under "policy"); another file is an error naming it
 policy: pretrained:${robot.name}
 seeds: [0]                     # a list of seeds, or a count n for seeds 0..n-1
 schedule: official             # official (= np.random.seed(s) before the official evaluator) | torch
