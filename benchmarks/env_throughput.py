@@ -14,6 +14,14 @@ Measures, at batch 1, 64, 4096 and 65536, float32 and float64, eager and compile
 * ``torchrl-floor`` (eager only): the same ``rollout`` of a no-op env with the training env's specs and keys,
   the same number of (no-op) transforms and the same reset frequency (done ~ Bernoulli(p_trunc) per env and
   step): torchrl's and tensordict's fixed cost per step, which no change to our env or transforms can remove;
+* ``env / floor`` (float32, batch 64 and 4096, eager and compiled): the env and the torchrl floor measured
+  alternately, and the median of the per-round ratios ``floor_share_b{B}_f32[_compiled]`` (env steps/s over floor
+  steps/s; target >= 0.5);
+* ``hw-fixed`` / ``hw-random`` (eager, float32, batch 64 and 4096): the hardware-stage env (``env=hardware2025``:
+  model 1.0 plant, one action per joint, velocity limit, 5 substeps, and with ``--substeps 1``) with one fixed plant,
+  and the same env with per-env plants redrawn at every reset (``randomization="robustness_2025"``:
+  ``PlantRandomization`` + ``DoublePendulumEnv(per_env_params=True)``), measured alternately;
+  ``random_over_fixed_b{B}[_s{n}]`` = step time of the randomised env / the fixed one (target <= 1.3);
 * ``baseline``: one trajectory of the same plant in plain numpy, written like the official RealAIGym
   ``DoublePendulumPlant.forward_dynamics`` + ``Simulator.runge_integrator`` (``np.linalg.inv(M)``, RK4,
   dt = 0.01).
@@ -25,10 +33,13 @@ Each figure is the median over repeats. The last stdout line is one JSON object 
 ``steps_per_s_b{B}_{f32,f64}[_compiled]``, ``kernel_steps_per_s_b{B}_{f32,f64}[_compiled]``,
 ``kernel_colmajor_steps_per_s_b{B}_{f32,f64}_compiled``, ``floor_steps_per_s_b{B}_{f32,f64}``,
 ``baseline_steps_per_s``, ``ratio`` = ``steps_per_s_b4096_f32 / baseline_steps_per_s``, ``ratio_compiled``, and
-``floor_share_b4096_f32`` = the share of the env's step time at batch 4096 float32 that the torchrl floor takes).
+``floor_share_b{64,4096}_f32[_compiled]`` = env steps/s over torchrl-floor steps/s, i.e. the share of the env's
+step time that the torchrl floor takes, from the alternating ``env / floor`` rows).
 
     python benchmarks/env_throughput.py            # full run (a few minutes, most of it compiling)
     python benchmarks/env_throughput.py --quick    # batch 64 and 4096, float32, fewer repeats
+    python benchmarks/env_throughput.py --randomization-only   # only the hw-fixed / hw-random rows
+    python benchmarks/env_throughput.py --floor-only [--no-compile]   # only the env / torchrl-floor rows
 """
 
 from __future__ import annotations
@@ -210,6 +221,92 @@ def floor_rate(robot: str, batch: int, dtype: torch.dtype, repeats: int) -> floa
     return rollout_rate(TransformedEnv(NoOpEnv(like, P_TRUNC_ICRA2025), transforms), batch, repeats)
 
 
+def floor_shares(robot: str, batch: int, compiled: bool, repeats: int) -> tuple[float, float, float]:
+    """(env steps/s, floor steps/s, median of the per-round ratios env/floor), the env (float32, training
+    transforms; ``compile_dynamics=compiled``) and the torchrl floor measured alternately, so that both see the
+    same (shared, noisy) machine."""
+    env = make_training_env(robot, batch, compile_dynamics=compiled, seed=0)
+    floor = TransformedEnv(NoOpEnv(env, P_TRUNC_ICRA2025), Compose(*(NoOpTransform() for _ in env.transform)))
+    steps = max(3, min(100, 200_000 // batch))
+    for e in (env, floor):
+        e.rollout(3, break_when_any_done=False)  # warm-up (and compilation)
+    rates: list[list[float]] = [[], []]
+    for _ in range(repeats):
+        for i, e in enumerate((env, floor)):
+            start = time.perf_counter()
+            e.rollout(steps, break_when_any_done=False)
+            rates[i].append(batch * steps / (time.perf_counter() - start))
+    ratios = [a / b for a, b in zip(*rates)]
+    return statistics.median(rates[0]), statistics.median(rates[1]), statistics.median(ratios)
+
+
+def report_floor_shares(robot: str, modes: tuple[bool, ...], repeats: int, results: dict) -> None:
+    """The env / torchrl-floor rows at batch 64 and 4096, float32 (target >= 0.5)."""
+    for compiled in modes:
+        tag = "_compiled" if compiled else ""
+        for batch in (64, 4096):
+            try:
+                env, floor, share = floor_shares(robot, batch, compiled, repeats)
+            except Exception as err:  # e.g. no C++ compiler for torch.compile
+                print(f"env / floor b{batch}{tag}: failed: {type(err).__name__}: {err}")
+                continue
+            results[f"floor_share_b{batch}_f32{tag}"] = share
+            mode = "compiled" if compiled else "eager"
+            print(
+                f"{'env / floor':<16}{batch:>7} {'f32':>5} {mode:>9} {share:>15.3f}   "
+                f"({env:,.0f} / {floor:,.0f} steps/s, alternating; target >= 0.5)",
+                flush=True,
+            )
+
+
+def hardware_env(robot: str, batch: int, substeps: int, randomized: bool) -> EnvBase:
+    """The ``env=hardware2025`` training env (fixed plant, or per-env plants drawn at every reset)."""
+    return make_training_env(
+        robot,
+        batch,
+        plant="design_C.1/model_1.0",
+        substeps=substeps,
+        passive_torque_limit=0.5,
+        velocity_limit=20.0,
+        velocity_limit_penalty=10.0,
+        encoding="trig",
+        max_velocity=20.0,
+        p_trunc=0.01,
+        randomization="robustness_2025" if randomized else None,
+        seed=0,
+    )
+
+
+def randomization_rates(robot: str, batch: int, substeps: int, repeats: int) -> tuple[float, float]:
+    """Steps/s of the fixed-plant and the randomised hardware env, measured alternately (medians)."""
+    envs = [hardware_env(robot, batch, substeps, randomized) for randomized in (False, True)]
+    steps = max(3, min(100, 200_000 // batch))
+    rates: list[list[float]] = [[], []]
+    for env in envs:
+        env.rollout(3, break_when_any_done=False)
+    for _ in range(repeats):
+        for i, env in enumerate(envs):
+            start = time.perf_counter()
+            env.rollout(steps, break_when_any_done=False)
+            rates[i].append(batch * steps / (time.perf_counter() - start))
+    return statistics.median(rates[0]), statistics.median(rates[1])
+
+
+def report_randomization(robot: str, repeats: int, results: dict) -> None:
+    """The hw-fixed / hw-random rows (float32, eager) and their step-time ratios."""
+    for substeps in (5, 1):
+        tag = "" if substeps == 5 else f"_s{substeps}"
+        for batch in (64, 4096):
+            fixed, randomized = randomization_rates(robot, batch, substeps, repeats)
+            ratio = fixed / randomized
+            results[f"hw_fixed_steps_per_s_b{batch}{tag}"] = fixed
+            results[f"hw_random_steps_per_s_b{batch}{tag}"] = randomized
+            results[f"random_over_fixed_b{batch}{tag}"] = ratio
+            for what, rate in (("hw-fixed", fixed), ("hw-random", randomized)):
+                print(f"{what:<16}{batch:>7} {'f32':>5} {'eager':>9} {rate:>15,.0f}   substeps {substeps}", flush=True)
+            print(f"{'':<16}{batch:>7} randomised / fixed step time {ratio:.3f} (target <= 1.3)", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="batch 64 and 4096, float32 only, 3 repeats")
@@ -217,6 +314,10 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     parser.add_argument("--no-compile", action="store_true", help="skip the compiled variants")
     parser.add_argument("--repeats", type=int, default=None, help="repeats per figure (default 5; quick: 3)")
+    parser.add_argument(
+        "--randomization-only", action="store_true", help="only the hw-fixed / hw-random rows (domain randomisation)"
+    )
+    parser.add_argument("--floor-only", action="store_true", help="only the env / torchrl-floor rows (batch 64, 4096)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     repeats = args.repeats or (3 if args.quick else 5)
@@ -232,6 +333,14 @@ def main() -> None:
         f"dt={DT}, median of {repeats}"
     )
     results: dict[str, float | str | int] = {}
+    if args.randomization_only:
+        report_randomization(args.robot, repeats, results)
+        print(json.dumps({**results, "threads": torch.get_num_threads(), "repeats": repeats}))
+        return
+    if args.floor_only:
+        report_floor_shares(args.robot, modes, repeats, results)
+        print(json.dumps({**results, "threads": torch.get_num_threads(), "repeats": repeats}))
+        return
     base = numpy_baseline(plant, 300 if args.quick else 1000, repeats)
     results["baseline_steps_per_s"] = base
     print(f"{'baseline numpy RK4, 1 trajectory':<44} {base:>14,.0f} steps/s")
@@ -263,8 +372,8 @@ def main() -> None:
     for tag in ("", "_compiled"):
         if f"steps_per_s_b4096_f32{tag}" in results:
             results[f"ratio{tag}"] = results[f"steps_per_s_b4096_f32{tag}"] / base
-    if "floor_steps_per_s_b4096_f32" in results and "steps_per_s_b4096_f32" in results:
-        results["floor_share_b4096_f32"] = results["steps_per_s_b4096_f32"] / results["floor_steps_per_s_b4096_f32"]
+    report_floor_shares(args.robot, modes, repeats, results)
+    report_randomization(args.robot, repeats, results)
     results["threads"] = torch.get_num_threads()
     results["repeats"] = repeats
     print(json.dumps(results))

@@ -9,6 +9,8 @@ import pytest
 import torch
 
 from areapo_torchrl.envs import (
+    PLANT_VECTOR_FIELDS,
+    PlantBatch,
     PlantParams,
     clip_torque,
     coriolis_matrix,
@@ -256,3 +258,92 @@ def test_bad_plant_params():
         PlantParams(m=(1.0, 1.0), l=(1.0,), r=(0.5, 0.5), I=(1.0, 1.0))
     with pytest.raises(TypeError, match=r"must be a torch\.Tensor"):
         mass_matrix(np.zeros(2), ICRA_PLANT)
+
+
+# ------------------------------------------------------------------------------- per-env parameters (PlantBatch)
+def _random_plants(n: int, seed: int = 0) -> list[PlantParams]:
+    """n perturbed model-1.0 plants: every parameter off nominal, some friction terms exactly 0."""
+    from dataclasses import replace
+
+    g = torch.Generator().manual_seed(seed)
+    base = PlantParams.from_preset("design_C.1/model_1.0")
+    u = lambda: 0.8 + 0.4 * float(torch.rand((), generator=g))  # noqa: E731
+    return [
+        replace(
+            base,
+            m=(base.m[0] * u(), base.m[1] * u()),
+            r=(base.r[0] * u(), base.r[1] * u()),
+            I=(base.I[0] * u(), base.I[1] * u()),
+            Ir=base.Ir * u(),
+            b=(0.0, 0.0) if i == 0 else (base.b[0] * u(), base.b[1] * u()),
+            cf=(0.0, base.cf[1] * u()) if i == 1 else (base.cf[0] * u(), base.cf[1] * u()),
+            torque_gain=1.0 if i == 2 else u(),
+        )
+        for i in range(n)
+    ]
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("integrator", ["rk4", "euler"])
+def test_batched_parameters_step_bit_for_bit_as_per_env_scalar_plants(dtype, integrator):
+    plants = _random_plants(6)
+    batch = PlantBatch.from_params(plants)
+    g = torch.Generator().manual_seed(1)
+    x = torch.randn(6, 4, generator=g, dtype=dtype) * torch.tensor([3.0, 3.0, 10.0, 10.0], dtype=dtype)
+    x[3, 2:] = 0.0  # friction at q̇ = 0
+    tau = torch.randn(6, 2, generator=g, dtype=dtype) * 4
+    out = step(x, tau, batch, 0.01, integrator)
+    assert out.dtype == dtype
+    assert torch.equal(out, torch.stack([step(x[i], tau[i], plants[i], 0.01, integrator) for i in range(6)]))
+    for fn in (
+        lambda p, i=slice(None): mass_matrix(x[i, :2], p),
+        lambda p, i=slice(None): gravity_vector(x[i, :2], p),
+        lambda p, i=slice(None): friction_vector(x[i, 2:], p),
+        lambda p, i=slice(None): coriolis_matrix(x[i, :2], x[i, 2:], p),
+        lambda p, i=slice(None): forward_dynamics(x[i], tau[i], p),
+    ):
+        assert torch.equal(fn(batch), torch.stack([fn(plants[i], i) for i in range(6)]))
+
+
+def test_plant_batch_of_the_nominal_plant_steps_as_the_plant():
+    plant = PlantParams.from_preset("design_C.1/model_1.0")
+    x = torch.randn(5, 4) * 3
+    tau = torch.randn(5, 2) * 4
+    assert torch.equal(step(x, tau, PlantBatch.nominal(plant, (5,)), 0.01), step(x, tau, plant, 0.01))
+
+
+def test_plant_batch_rows_round_trip_and_torque_gain_scales_the_torque():
+    plants = _random_plants(3)
+    batch = PlantBatch.from_params(plants)
+    assert [batch.params(i) for i in range(3)] == plants
+    plant = PlantParams.from_preset("design_C.1/model_1.1")
+    doubled = PlantParams.from_preset("design_C.1/model_1.1", torque_gain=2.0)
+    x, tau = torch.tensor([[0.3, -0.2, 0.0, 0.0]]), torch.tensor([[1.0, -0.5]])
+    assert torch.allclose(forward_dynamics(x, tau, doubled), forward_dynamics(x, 2 * tau, plant))
+
+
+def test_friction_at_zero_velocity():
+    # F(0) = 0 for every plant (arctan(0) = 0), so friction cannot move a joint at rest, scalar or batched
+    plants = _random_plants(4)
+    qd = torch.zeros(4, 2, dtype=torch.float64)
+    assert torch.equal(friction_vector(qd, PlantBatch.from_params(plants)), torch.zeros(4, 2, dtype=torch.float64))
+    small = torch.tensor([[1e-5, -1e-5]], dtype=torch.float64)
+    p = plants[3]  # F is smooth through 0: ≈ (b + 100 cf)·q̇ for |q̇| ≪ 0.01
+    slope = torch.tensor([p.b[0] + 100 * p.cf[0], p.b[1] + 100 * p.cf[1]], dtype=torch.float64)
+    assert torch.allclose(friction_vector(small, p), slope * small, rtol=1e-5)
+
+
+def test_plant_batch_check_names_the_bad_column():
+    values = PlantBatch.from_params(_random_plants(2)).values.clone()
+    values[1, PLANT_VECTOR_FIELDS.index("m2")] = 0.0
+    with pytest.raises(ValueError, match=r"m2 must be a finite number > 0.*\(1,\)"):
+        PlantBatch(values).check()
+    values = PlantBatch.from_params(_random_plants(2)).values.clone()
+    values[0, PLANT_VECTOR_FIELDS.index("cf1")] = -0.1
+    with pytest.raises(ValueError, match="cf1 must be a finite number >= 0"):
+        PlantBatch(values).check()
+    with pytest.raises(ValueError, match="torque_gain must be > 0"):
+        PlantParams.from_preset("design_C.1/model_1.0", torque_gain=0.0)
+    with pytest.raises(ValueError, match="one torque limit"):
+        other_limit = PlantParams.from_preset("design_C.1/model_1.0", torque_limit=(1.0, 1.0))
+        PlantBatch.from_params([other_limit, *_random_plants(1)])

@@ -9,6 +9,8 @@ from areapo_torchrl.envs.double_pendulum import (
 )
 from areapo_torchrl.envs.dynamics import (
     INTEGRATORS,
+    PLANT_VECTOR_FIELDS,
+    PlantBatch,
     PlantParams,
     clip_torque,
     coriolis_matrix,
@@ -26,9 +28,11 @@ __all__ = [
     "ACTION_MODES",
     "ACTUATED_JOINTS",
     "INTEGRATORS",
+    "PLANT_VECTOR_FIELDS",
     "ROBOTS",
     "DoublePendulumEnv",
     "NonFiniteStateError",
+    "PlantBatch",
     "PlantParams",
     "clip_torque",
     "coriolis_matrix",

@@ -30,7 +30,16 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from areapo_torchrl.envs.dynamics import INTEGRATORS, PlantParams, clip_torque, step
+from areapo_torchrl.envs.dynamics import (
+    INTEGRATORS,
+    PLANT_VECTOR_FIELDS,
+    Plant,
+    PlantBatch,
+    PlantParams,
+    clip_torque,
+    fold_plant,
+    step,
+)
 from areapo_torchrl.robots import ACTUATED_JOINTS, ROBOTS
 
 __all__ = [
@@ -107,7 +116,7 @@ def resolve_plant(plant: str | PlantParams) -> PlantParams:
     raise TypeError(f"plant must be a preset name {list(PlantParams.presets())} or a PlantParams, got {plant!r}")
 
 
-def action_to_joint_torque(action: torch.Tensor, action_to_torque: torch.Tensor, plant: PlantParams) -> torch.Tensor:
+def action_to_joint_torque(action: torch.Tensor, action_to_torque: torch.Tensor, plant: Plant) -> torch.Tensor:
     """``τ = clip(a·S, ±τ_max)`` [..., 2] for the action [..., k] and the map ``S`` [k, 2].
 
     ``a·S`` is a broadcast sum, bit-identical to ``a @ S`` (each output has at most one non-zero product), so
@@ -120,7 +129,7 @@ def advance(
     state: torch.Tensor,
     action: torch.Tensor,
     action_to_torque: torch.Tensor,
-    plant: PlantParams,
+    plant: Plant,
     dt: float,
     integrator: str,
     substeps: int = 1,
@@ -135,7 +144,7 @@ def advance(
     every entry is finite, unless the finite entries sum to an overflow; False always needs an exact check.
     """
     torque = action_to_joint_torque(action.to(state.dtype), action_to_torque, plant)
-    next_state = state
+    next_state, plant = state, fold_plant(plant, state)  # the plant's constants, once for all substeps
     for _ in range(substeps):
         next_state = step(next_state, torque, plant, dt / substeps, integrator)
     return torque, next_state, torch.isfinite(next_state.sum())
@@ -145,7 +154,7 @@ def _advance_columns(
     state_columns: torch.Tensor,
     action_columns: torch.Tensor,
     action_to_torque: torch.Tensor,
-    plant: PlantParams,
+    plant: Plant,
     dt: float,
     integrator: str,
     substeps: int = 1,
@@ -166,7 +175,7 @@ def compiled_advance(
     state: torch.Tensor,
     action: torch.Tensor,
     action_to_torque: torch.Tensor,
-    plant: PlantParams,
+    plant: Plant,
     dt: float,
     integrator: str,
     substeps: int = 1,
@@ -223,6 +232,11 @@ class DoublePendulumEnv(EnvBase):
         compile_dynamics: if True, the step (torque mapping, clip, integration, finiteness test) runs as one
             ``torch.compile``-d kernel of :func:`advance` (same maths, fused; the first step of each new
             shape/dtype/plant compiles for a few seconds). False (default): eager.
+        per_env_params: if True, each env has its own plant parameters, carried in the tensordict under
+            ``"plant_params"`` [..., 16] (in ``dtype``, columns :data:`~.dynamics.PLANT_VECTOR_FIELDS`, stepped as a
+            :class:`~.dynamics.PlantBatch` sharing ``plant``'s torque limit). A reset sets them to ``plant``'s (a
+            transform such as :class:`~areapo_torchrl.transforms.PlantRandomization` then redraws them), or, with
+            ``reset(td, set_state=True)``, takes ``td["plant_params"]`` where given.
         seed: seeds :attr:`generator` (the env's random stream, shared by the package's random transforms
             that were given no generator of their own); None draws a seed from torch's global RNG.
 
@@ -253,6 +267,7 @@ class DoublePendulumEnv(EnvBase):
         initial_state: Sequence[float] = (0.0, 0.0, 0.0, 0.0),
         check_finite: bool = True,
         compile_dynamics: bool = False,
+        per_env_params: bool = False,
         seed: int | None = None,
     ):
         _check_choice("robot", robot, ROBOTS)
@@ -278,6 +293,7 @@ class DoublePendulumEnv(EnvBase):
         self.action_mode = action_mode
         self.check_finite = bool(check_finite)
         self.compile_dynamics = bool(compile_dynamics)
+        self.per_env_params = bool(per_env_params)
         self.actuated_joints = ACTUATED_JOINTS[robot]
         if (
             isinstance(passive_torque_limit, bool)
@@ -340,6 +356,10 @@ class DoublePendulumEnv(EnvBase):
             state=state, applied_torque=Unbounded(shape=(*bs, 2), dtype=dt, device=dev), shape=bs, device=dev
         )
         self.state_spec = Composite(state=state.clone(), shape=bs, device=dev)
+        if self.per_env_params:
+            params = Unbounded(shape=(*bs, len(PLANT_VECTOR_FIELDS)), dtype=dt, device=dev)
+            self.observation_spec["plant_params"] = params
+            self.state_spec["plant_params"] = params.clone()
         if self.action_mode == "joint_torque":
             low, high = -torch.tensor(self.torque_limit), torch.tensor(self.torque_limit)
             low, high = low.expand(*bs, 2), high.expand(*bs, 2)
@@ -393,12 +413,14 @@ class DoublePendulumEnv(EnvBase):
         self._check_input("state", state, 4)
         self._check_input("action", action, self.action_dim)
         run = compiled_advance if self.compile_dynamics else advance
+        params = tensordict.get("plant_params") if self.per_env_params else None
+        plant = self.plant if params is None else PlantBatch(params, self.plant.torque_limit)
         torque, next_state, finite = run(
-            state, action, self.action_to_torque, self.plant, self.dt, self.integrator, self.substeps
+            state, action, self.action_to_torque, plant, self.dt, self.integrator, self.substeps
         )
         if self.check_finite and not bool(finite):
             self._raise_if_non_finite(next_state, state, torque)
-        out = self._output(next_state, torque)
+        out = self._output(next_state, torque, params)
         out.set("reward", torch.zeros((*self.batch_size, 1), dtype=self.dtype, device=self.device))
         return out
 
@@ -416,22 +438,37 @@ class DoublePendulumEnv(EnvBase):
             state = state.clone()
         else:
             state = self.initial_state.expand(shape).clone()
-        return self._output(state, torch.zeros((*self.batch_size, 2), dtype=self.dtype, device=self.device))
+        params = None
+        if self.per_env_params:
+            given = tensordict.get("plant_params", None) if set_state and tensordict is not None else None
+            params = self._nominal_params() if given is None else self._checked_params(given)
+        torque = torch.zeros((*self.batch_size, 2), dtype=self.dtype, device=self.device)
+        return self._output(state, torque, params)
 
-    def _output(self, state: torch.Tensor, applied_torque: torch.Tensor) -> TensorDict:
-        """The env's output entries: the state, the applied torque, and all done flags False (continuing task)."""
+    def _nominal_params(self) -> torch.Tensor:
+        return PlantBatch.nominal(self.plant, self.batch_size, dtype=self.dtype, device=self.device).values
+
+    def _checked_params(self, params: torch.Tensor) -> torch.Tensor:
+        params = params.to(self.dtype)
+        self._check_input("plant_params", params, len(PLANT_VECTOR_FIELDS))
+        return PlantBatch(params.clone(), self.plant.torque_limit).check().values
+
+    def _output(
+        self, state: torch.Tensor, applied_torque: torch.Tensor, plant_params: torch.Tensor | None = None
+    ) -> TensorDict:
+        """The env's output entries: the state, the applied torque, the per-env plant parameters (if any), and
+        all done flags False (continuing task)."""
         flag = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
-        return TensorDict(
-            {
-                "state": state,
-                "applied_torque": applied_torque,
-                "done": flag,
-                "terminated": flag.clone(),
-                "truncated": flag.clone(),
-            },
-            batch_size=self.batch_size,
-            device=self.device,
-        )
+        out = {
+            "state": state,
+            "applied_torque": applied_torque,
+            "done": flag,
+            "terminated": flag.clone(),
+            "truncated": flag.clone(),
+        }
+        if plant_params is not None:
+            out["plant_params"] = plant_params
+        return TensorDict(out, batch_size=self.batch_size, device=self.device)
 
     def __repr__(self) -> str:
         return (

@@ -21,9 +21,11 @@ of the task (acrobot: elbow, pendubot: shoulder), not of the plant.
 from __future__ import annotations
 
 import math
+import numbers
+from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
 from types import ModuleType
-from typing import Literal
+from typing import Any, Literal, NamedTuple
 
 import torch
 
@@ -31,9 +33,12 @@ from areapo_torchrl import kinematics
 
 __all__ = [
     "INTEGRATORS",
+    "PLANT_VECTOR_FIELDS",
+    "PlantBatch",
     "PlantParams",
     "coriolis_matrix",
     "end_effector_height",
+    "fold_plant",
     "forward_dynamics",
     "forward_kinematics",
     "friction_vector",
@@ -64,6 +69,8 @@ class PlantParams:
         cf: Coulomb friction (cf1, cf2) [N m].
         g: gravity [m/s²].
         torque_limit: per-joint torque clip applied by the simulator (τ1_max, τ2_max) [N m].
+        torque_gain: k > 0, the motors apply k·τ (B = k·I); 1 for every identified plant (a model error to
+            randomise, see :class:`PlantBatch`).
     """
 
     m: Pair
@@ -76,6 +83,7 @@ class PlantParams:
     cf: Pair = (0.0, 0.0)
     g: float = 9.81
     torque_limit: Pair = (6.0, 6.0)
+    torque_gain: float = 1.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -93,6 +101,8 @@ class PlantParams:
                 raise ValueError(f"PlantParams.{name} must be >= 0, got {getattr(self, name)!r}")
         if self.Ir < 0:
             raise ValueError(f"PlantParams.Ir must be >= 0, got {self.Ir!r}")
+        if self.torque_gain <= 0:
+            raise ValueError(f"PlantParams.torque_gain must be > 0, got {self.torque_gain!r}")
 
     @classmethod
     def presets(cls) -> tuple[str, ...]:
@@ -116,6 +126,110 @@ class PlantParams:
     def as_vector(self) -> tuple[float, ...]:
         """(m1, m2, l1, l2, r1, r2, I1, I2, Ir, gr, b1, b2, cf1, cf2, g), the reference vectors' ``params`` order."""
         return (*self.m, *self.l, *self.r, *self.I, self.Ir, self.gr, *self.b, *self.cf, self.g)
+
+    def as_batch_vector(self) -> tuple[float, ...]:
+        """The :data:`PLANT_VECTOR_FIELDS` row of this plant: :meth:`as_vector` and the torque gain."""
+        return (*self.as_vector(), self.torque_gain)
+
+
+#: the columns of a :class:`PlantBatch` (``PlantParams.as_vector`` order, then the torque gain)
+PLANT_VECTOR_FIELDS: tuple[str, ...] = (
+    "m1", "m2", "l1", "l2", "r1", "r2", "I1", "I2", "Ir", "gr", "b1", "b2", "cf1", "cf2", "g", "torque_gain",
+)  # fmt: skip
+_PAIR_COLUMNS = {"m": 0, "l": 2, "r": 4, "I": 6, "b": 10, "cf": 12}
+_SCALAR_COLUMNS = {"Ir": 8, "gr": 9, "g": 14, "torque_gain": 15}
+# allowed values per column, as PlantParams checks them: > 0, or >= 0
+_POSITIVE_COLUMNS = ("m1", "m2", "l1", "l2", "I1", "I2", "gr", "torque_gain")
+
+
+@dataclass(frozen=True, eq=False)
+class PlantBatch:
+    """Per-env plant parameters: ``values`` [*B, 16] (columns :data:`PLANT_VECTOR_FIELDS`; float32 or float64),
+    with one torque limit shared by all (the motor driver's clip, not the plant's).
+
+    Every function of this module accepts it where it accepts a :class:`PlantParams`; the constants are folded
+    from the columns in float64 (as Python folds a ``PlantParams``' floats) and cast to the state's dtype, so env
+    ``i`` of a batch steps bit for bit as ``PlantParams`` ``batch.params(i)`` does (for float32 values, the plant of
+    the float32-rounded numbers). The fields (``m``, ``l``, ``r``, ``I``, ``b``, ``cf``: pairs of
+    [*B] columns; ``Ir``, ``gr``, ``g``, ``torque_gain``: [*B]) read like ``PlantParams``'. Values are not
+    checked on construction (the env builds one per step); :meth:`check` does.
+    """
+
+    values: torch.Tensor
+    torque_limit: Pair = (6.0, 6.0)
+
+    def __post_init__(self) -> None:
+        _check_last_dim("PlantBatch.values", self.values, len(PLANT_VECTOR_FIELDS))
+
+    @classmethod
+    def from_params(
+        cls, params: Sequence[PlantParams], *, dtype: torch.dtype = torch.float64, device: torch.device | str = "cpu"
+    ) -> PlantBatch:
+        """One row per ``PlantParams`` (all with one torque limit)."""
+        params = list(params)
+        if not params or not all(isinstance(p, PlantParams) for p in params):
+            raise TypeError("params must be a non-empty sequence of PlantParams")
+        limits = {p.torque_limit for p in params}
+        if len(limits) != 1:
+            raise ValueError(f"all plants of a PlantBatch share one torque limit, got {sorted(limits)}")
+        values = torch.tensor([p.as_batch_vector() for p in params], dtype=dtype, device=device)
+        return cls(values, params[0].torque_limit)
+
+    @classmethod
+    def nominal(
+        cls,
+        p: PlantParams,
+        batch_shape: Sequence[int] = (),
+        *,
+        dtype: torch.dtype = torch.float64,
+        device: torch.device | str = "cpu",
+    ) -> PlantBatch:
+        """``p`` repeated over ``batch_shape``."""
+        row = torch.tensor(p.as_batch_vector(), dtype=dtype, device=device)
+        return cls(row.expand(*batch_shape, row.numel()).clone(), p.torque_limit)
+
+    @property
+    def batch_shape(self) -> torch.Size:
+        return self.values.shape[:-1]
+
+    def __getattr__(self, name: str) -> Any:
+        if name in _PAIR_COLUMNS:
+            i = _PAIR_COLUMNS[name]
+            return self.values[..., i], self.values[..., i + 1]
+        if name in _SCALAR_COLUMNS:
+            return self.values[..., _SCALAR_COLUMNS[name]]
+        raise AttributeError(name)
+
+    def params(self, index: int | tuple[int, ...]) -> PlantParams:
+        """Row ``index`` as a :class:`PlantParams` (raises ValueError where the row is not a valid plant)."""
+        row = [float(v) for v in self.values[index].reshape(-1).tolist()]
+        if len(row) != len(PLANT_VECTOR_FIELDS):
+            raise ValueError(f"index {index!r} does not pick one row of a batch of shape {tuple(self.batch_shape)}")
+        v = dict(zip(PLANT_VECTOR_FIELDS, row))
+        pair = lambda a, b: (v[a], v[b])  # noqa: E731
+        return PlantParams(
+            m=pair("m1", "m2"), l=pair("l1", "l2"), r=pair("r1", "r2"), I=pair("I1", "I2"), Ir=v["Ir"], gr=v["gr"],
+            b=pair("b1", "b2"), cf=pair("cf1", "cf2"), g=v["g"], torque_limit=self.torque_limit,
+            torque_gain=v["torque_gain"],
+        )  # fmt: skip
+
+    def check(self) -> PlantBatch:
+        """Raises ValueError naming the first bad column (non-finite; m, l, I, gr, torque_gain <= 0; other
+        columns < 0) and the rows where it is bad; returns ``self``."""
+        for j, name in enumerate(PLANT_VECTOR_FIELDS):
+            column = self.values[..., j]
+            positive = name in _POSITIVE_COLUMNS
+            bad = ~torch.isfinite(column) | ((column <= 0) if positive else (column < 0))
+            if bad.any():
+                rows = [tuple(int(i) for i in r) for r in torch.nonzero(bad)][:5]
+                raise ValueError(
+                    f"plant parameter {name} must be a finite number {'> 0' if positive else '>= 0'}; "
+                    f"got {column[bad].reshape(-1)[:5].tolist()} at batch indices {rows}"
+                )
+        return self
+
+
+Plant = PlantParams | PlantBatch
 
 
 _DESIGN_C1 = dict(
@@ -142,81 +256,163 @@ def _check_last_dim(name: str, x: torch.Tensor, size: int) -> None:
         raise ValueError(f"{name} must have shape [..., {size}], got {tuple(x.shape)}")
 
 
-def _mass_entries(q2, p: PlantParams, xp: ModuleType = torch):
-    """(M11, M12, M22): M is symmetric and depends on q2 only; M22 is a constant (constants folded first)."""
-    m2, l1, r2, (I1, I2) = p.m[1], p.l[0], p.r[1], p.I
+def _is_zero(x: object) -> bool:
+    """A Python/numpy scalar 0 (a term the plant does not have); tensors and arrays are never "zero" here."""
+    return isinstance(x, numbers.Real) and x == 0
+
+
+def _is_one(x: object) -> bool:
+    return isinstance(x, numbers.Real) and x == 1
+
+
+class _Folded(NamedTuple):
+    """The plant's constants as they enter the equations (folded once; floats, or per-env tensors [*B]).
+
+    M11 = m11_0 + m11_cos·cos q2, M12 = m12_0 + m12_cos·cos q2, M22 = m22, h = m12_cos·sin q2,
+    G1 = g1·sin q1 − g2·sin(q1 + q2), G2 = −g2·sin(q1 + q2), F_i = b_i q̇_i + cf_i arctan(100 q̇_i), B = gain·I.
+    """
+
+    m11_0: Any
+    m11_cos: Any
+    m12_0: Any
+    m12_cos: Any
+    m22: Any
+    g1: Any
+    g2: Any
+    b: tuple[Any, Any]
+    cf: tuple[Any, Any]
+    gain: Any
+    torque_limit: Pair | None = None
+
+
+class _Columns:
+    """The fields of a :class:`PlantBatch` read from its values transposed to ``[16, *B]`` (contiguous rows)."""
+
+    def __init__(self, batch: PlantBatch) -> None:
+        self.rows = batch.values.to(torch.float64).movedim(-1, 0).contiguous()
+
+    def __getattr__(self, name: str) -> Any:
+        if name in _PAIR_COLUMNS:
+            i = _PAIR_COLUMNS[name]
+            return self.rows[i], self.rows[i + 1]
+        if name in _SCALAR_COLUMNS:
+            return self.rows[_SCALAR_COLUMNS[name]]
+        raise AttributeError(name)
+
+
+def fold_plant(p: Plant, like: torch.Tensor | None = None) -> _Folded:
+    """The plant's constants folded once (e.g. for the substeps of one env step); every function of this module
+    takes the result where it takes ``p``. For a :class:`PlantBatch`, ``like`` (a state) gives the dtype and
+    device the folded constants are cast to."""
+    return _fold(p, like)
+
+
+def _fold(p: Plant | _Folded, like: torch.Tensor | None = None) -> _Folded:
+    """The folded constants of ``p``: a :class:`PlantParams` (floats: the expressions below, in float64 as
+    Python evaluates them), a :class:`PlantBatch` (the same expressions on its float64 columns, then cast to
+    ``like``'s dtype and device), or any object with the same fields (used as it is)."""
+    if isinstance(p, _Folded):
+        return p
+    src = _Columns(p) if isinstance(p, PlantBatch) else p
+    (m1, m2), (l1, _), (r1, r2), (I1, I2) = src.m, src.l, src.r, src.I
+    gr, Ir, g = src.gr, src.Ir, src.g
+    folded = _Folded(
+        I1 + I2 + m2 * l1**2 + gr**2 * Ir + Ir,
+        2 * m2 * l1 * r2,
+        I2 - gr * Ir,
+        m2 * l1 * r2,
+        I2 + gr**2 * Ir,
+        -((m1 * r1 + m2 * l1) * g),
+        m2 * g * r2,
+        tuple(src.b),
+        tuple(src.cf),
+        getattr(src, "torque_gain", 1.0),
+        getattr(p, "torque_limit", None),
+    )
+    if isinstance(p, PlantBatch) and like is not None:
+        flat = (*folded[:7], *folded.b, *folded.cf, folded.gain)
+        cast = torch.stack(flat).to(dtype=like.dtype, device=like.device).unbind(0)
+        folded = _Folded(*cast[:7], cast[7:9], cast[9:11], cast[11], p.torque_limit)
+    return folded
+
+
+def _mass_entries(q2, c: _Folded, xp: ModuleType = torch):
+    """(M11, M12, M22): M is symmetric and depends on q2 only; M22 is a constant."""
     cos2 = xp.cos(q2)
-    m11 = (I1 + I2 + m2 * l1**2 + p.gr**2 * p.Ir + p.Ir) + (2 * m2 * l1 * r2) * cos2
-    m12 = (I2 - p.gr * p.Ir) + (m2 * l1 * r2) * cos2
-    return m11, m12, I2 + p.gr**2 * p.Ir
+    return c.m11_0 + c.m11_cos * cos2, c.m12_0 + c.m12_cos * cos2, c.m22
 
 
-def _gravity_entries(q1, q2, p: PlantParams, xp: ModuleType = torch):
+def _gravity_entries(q1, q2, c: _Folded, xp: ModuleType = torch):
     """(G1, G2) = (−(m1 r1 + m2 l1) g sin q1 − m2 g r2 sin(q1 + q2), −m2 g r2 sin(q1 + q2))."""
-    (m1, m2), (l1, _), (r1, r2) = p.m, p.l, p.r
-    link2 = (m2 * p.g * r2) * xp.sin(q1 + q2)
-    return -((m1 * r1 + m2 * l1) * p.g) * xp.sin(q1) - link2, -link2
+    link2 = c.g2 * xp.sin(q1 + q2)
+    return c.g1 * xp.sin(q1) - link2, -link2
 
 
-def _coriolis_factor(q2, p: PlantParams, xp: ModuleType = torch):
+def _coriolis_factor(q2, c: _Folded, xp: ModuleType = torch):
     """h = m2 l1 r2 sin q2, so that C = [[−2h q̇2, −h q̇2], [h q̇1, 0]]."""
-    return (p.m[1] * p.l[0] * p.r[1]) * xp.sin(q2)
+    return c.m12_cos * xp.sin(q2)
 
 
-def mass_matrix(q: torch.Tensor, p: PlantParams) -> torch.Tensor:
+def mass_matrix(q: torch.Tensor, p: Plant) -> torch.Tensor:
     """M(q) [..., 2, 2] from the joint angles ``q`` [..., 2]."""
     _check_last_dim("q", q, 2)
-    m11, m12, m22 = _mass_entries(q[..., 1], p)
-    m22 = torch.full_like(m11, m22)
+    m11, m12, m22 = _mass_entries(q[..., 1], _fold(p, q))
+    m22 = torch.full_like(m11, m22) if isinstance(m22, numbers.Real) else torch.broadcast_to(m22, m11.shape)
     return torch.stack((torch.stack((m11, m12), -1), torch.stack((m12, m22), -1)), -2)
 
 
-def coriolis_matrix(q: torch.Tensor, qd: torch.Tensor, p: PlantParams) -> torch.Tensor:
+def coriolis_matrix(q: torch.Tensor, qd: torch.Tensor, p: Plant) -> torch.Tensor:
     """C(q, q̇) [..., 2, 2]."""
     _check_last_dim("q", q, 2)
     _check_last_dim("qd", qd, 2)
-    h = _coriolis_factor(q[..., 1], p)
+    h = _coriolis_factor(q[..., 1], _fold(p, q))
     qd1, qd2 = qd[..., 0], qd[..., 1]
     return torch.stack(
         (torch.stack((-2 * h * qd2, -h * qd2), -1), torch.stack((h * qd1, torch.zeros_like(h)), -1)), -2
     )
 
 
-def gravity_vector(q: torch.Tensor, p: PlantParams) -> torch.Tensor:
+def gravity_vector(q: torch.Tensor, p: Plant) -> torch.Tensor:
     """G(q) [..., 2] (it enters ẍ with a plus sign: M q̈ = τ − C q̇ + G − F)."""
     _check_last_dim("q", q, 2)
-    return torch.stack(_gravity_entries(q[..., 0], q[..., 1], p), -1)
+    return torch.stack(_gravity_entries(q[..., 0], q[..., 1], _fold(p, q)), -1)
 
 
-def _friction_entry(qd_i, joint: int, p: PlantParams, xp: ModuleType = torch):
+def _friction_entry(qd_i, joint: int, c: _Folded, xp: ModuleType = torch):
     """F_i = b_i q̇_i + cf_i arctan(100 q̇_i), or None where joint i has neither term (skips the work)."""
-    b, cf = p.b[joint], p.cf[joint]
-    if not (b or cf):
+    b, cf = c.b[joint], c.cf[joint]
+    if _is_zero(b) and _is_zero(cf):
         return None
     viscous = b * qd_i
-    return viscous + cf * xp.arctan(100 * qd_i) if cf else viscous
+    return viscous if _is_zero(cf) else viscous + cf * xp.arctan(100 * qd_i)
 
 
-def friction_vector(qd: torch.Tensor, p: PlantParams) -> torch.Tensor:
+def friction_vector(qd: torch.Tensor, p: Plant) -> torch.Tensor:
     """F(q̇) [..., 2] = b·q̇ + cf·arctan(100 q̇) (viscous plus smooth Coulomb friction)."""
     _check_last_dim("qd", qd, 2)
-    entries = [_friction_entry(qd[..., i], i, p) for i in range(2)]
-    return torch.stack([torch.zeros_like(qd[..., i]) if f is None else f for i, f in enumerate(entries)], -1)
+    c = _fold(p, qd)
+    entries = [_friction_entry(qd[..., i], i, c) for i in range(2)]
+    shape = qd.shape[:-1]
+    return torch.stack([torch.zeros(shape).to(qd) if f is None else torch.broadcast_to(f, shape) for f in entries], -1)
 
 
-def joint_accelerations(q1, q2, qd1, qd2, tau1, tau2, p: PlantParams, xp: ModuleType = torch):
-    """q̈ = M⁻¹ (τ − C q̇ + G − F) per component, with no 2×2 tensors (a short chain of elementwise ops).
+def joint_accelerations(q1, q2, qd1, qd2, tau1, tau2, p: Plant | _Folded, xp: ModuleType = torch):
+    """q̈ = M⁻¹ (B τ − C q̇ + G − F) per component, with no 2×2 tensors (a short chain of elementwise ops).
 
-    ``(C q̇)1 = −h q̇2 (2 q̇1 + q̇2)``, ``(C q̇)2 = h q̇1²``; M⁻¹ by the 2×2 adjugate. The arguments are same-shaped
-    torch tensors (``xp=torch``) or numpy arrays (``xp=numpy``, whose per-operation overhead is lower for tiny
-    batches); friction terms are skipped where the plant has none.
+    ``(C q̇)1 = −h q̇2 (2 q̇1 + q̇2)``, ``(C q̇)2 = h q̇1²``; M⁻¹ by the 2×2 adjugate; B = gain·I (the identity for a
+    :class:`PlantParams` with ``torque_gain`` 1). The arguments are same-shaped torch tensors (``xp=torch``) or
+    numpy arrays (``xp=numpy``, whose per-operation overhead is lower for tiny batches); friction terms are
+    skipped where the plant has none. ``p`` may hold per-env parameters (:class:`PlantBatch`).
     """
-    m11, m12, m22 = _mass_entries(q2, p, xp)
-    g1, g2 = _gravity_entries(q1, q2, p, xp)
-    h = _coriolis_factor(q2, p, xp)
+    c = _fold(p, q2 if isinstance(q2, torch.Tensor) else None)
+    if not _is_one(c.gain):
+        tau1, tau2 = tau1 * c.gain, tau2 * c.gain
+    m11, m12, m22 = _mass_entries(q2, c, xp)
+    g1, g2 = _gravity_entries(q1, q2, c, xp)
+    h = _coriolis_factor(q2, c, xp)
     rhs1 = tau1 + h * qd2 * (2 * qd1 + qd2) + g1
     rhs2 = tau2 - h * qd1 * qd1 + g2
-    f1, f2 = _friction_entry(qd1, 0, p, xp), _friction_entry(qd2, 1, p, xp)
+    f1, f2 = _friction_entry(qd1, 0, c, xp), _friction_entry(qd2, 1, c, xp)
     if f1 is not None:
         rhs1 = rhs1 - f1
     if f2 is not None:
@@ -225,7 +421,7 @@ def joint_accelerations(q1, q2, qd1, qd2, tau1, tau2, p: PlantParams, xp: Module
     return (m22 * rhs1 - m12 * rhs2) / det, (m11 * rhs2 - m12 * rhs1) / det
 
 
-def forward_dynamics(state: torch.Tensor, torque: torch.Tensor, p: PlantParams) -> torch.Tensor:
+def forward_dynamics(state: torch.Tensor, torque: torch.Tensor, p: Plant) -> torch.Tensor:
     """ẋ = f(x, τ) = (q̇, M⁻¹(τ − C q̇ + G − F)) [..., 4] for the state [..., 4] and joint torque [..., 2] (no clip)."""
     _check_last_dim("state", state, 4)
     _check_last_dim("torque", torque, 2)
@@ -234,7 +430,7 @@ def forward_dynamics(state: torch.Tensor, torque: torch.Tensor, p: PlantParams) 
     return torch.stack((qd1, qd2, qdd1, qdd2), -1)
 
 
-def clip_torque(torque: torch.Tensor, p: PlantParams) -> torch.Tensor:
+def clip_torque(torque: torch.Tensor, p: Plant | _Folded) -> torch.Tensor:
     """Clip each joint's torque to ±``p.torque_limit`` (what the official simulator applies)."""
     _check_last_dim("torque", torque, 2)
     limit = torque.new_tensor(p.torque_limit)
@@ -244,11 +440,14 @@ def clip_torque(torque: torch.Tensor, p: PlantParams) -> torch.Tensor:
 def step(
     state: torch.Tensor,
     torque: torch.Tensor,
-    p: PlantParams,
+    p: Plant,
     dt: float,
     integrator: Integrator = "rk4",
 ) -> torch.Tensor:
     """One zero-order-hold integration step ``x ← x + dt·k`` after clipping τ to ±torque limit on both joints.
+
+    ``p`` is one plant (:class:`PlantParams`) or one per env (:class:`PlantBatch` [*B]); the plant's constants
+    are folded once per step, and a torque gain k ≠ 1 scales the clipped torque once (B = k·I).
 
     RK4: ``k = (k1 + 2(k2 + k3) + k4)/6`` with ``k1 = f(x)``, ``k2 = f(x + dt/2·k1)``, ``k3 = f(x + dt/2·k2)``,
     ``k4 = f(x + dt·k3)``; Euler: ``k = f(x)`` (``Simulator.step`` of RealAIGym). The stages run on the state's
@@ -261,12 +460,16 @@ def step(
     _check_last_dim("state", state, 4)
     tau1, tau2 = clip_torque(torque, p).unbind(-1)
     q1, q2, w1, w2 = state.unbind(-1)
+    plant = _fold(p, state)
+    if not _is_one(plant.gain):
+        tau1, tau2 = tau1 * plant.gain, tau2 * plant.gain
+        plant = plant._replace(gain=1.0)
 
     def f(dq1, dq2, dw1, dw2, scale):  # f at x + scale·(dq1, dq2, dw1, dw2): returns (q̇1, q̇2, q̈1, q̈2)
         v1, v2 = w1 + scale * dw1, w2 + scale * dw2
-        return (v1, v2, *joint_accelerations(q1 + scale * dq1, q2 + scale * dq2, v1, v2, tau1, tau2, p))
+        return (v1, v2, *joint_accelerations(q1 + scale * dq1, q2 + scale * dq2, v1, v2, tau1, tau2, plant))
 
-    k1 = (w1, w2, *joint_accelerations(q1, q2, w1, w2, tau1, tau2, p))
+    k1 = (w1, w2, *joint_accelerations(q1, q2, w1, w2, tau1, tau2, plant))
     if integrator == "euler":
         k = k1
     else:

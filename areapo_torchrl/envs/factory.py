@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import torch
 from torchrl.envs import Compose, EnvBase, InitTracker, StepCounter, Transform, TransformedEnv
@@ -11,14 +11,18 @@ from torchrl.envs import Compose, EnvBase, InitTracker, StepCounter, Transform, 
 from areapo_torchrl.envs.double_pendulum import DoublePendulumEnv
 from areapo_torchrl.envs.dynamics import PlantParams
 from areapo_torchrl.transforms import (
+    ActionDelay,
     AngleEncoding,
     BernoulliTruncation,
     GaussianReset,
+    ObservationNoise,
+    PlantRandomization,
     QuadraticCostReward,
     RunningObservationNorm,
     UptimeBonus,
     VelocityLimit,
     VelocityNormalization,
+    resolve_randomization,
     resolve_reset_std,
 )
 from areapo_torchrl.transforms.functional import observation_dim
@@ -48,6 +52,9 @@ def make_training_env(
     velocity_limit: float | None = None,
     velocity_limit_terminate: bool = True,
     velocity_limit_penalty: float = 0.0,
+    randomization: Mapping[str, Sequence[float] | None] | str | None = None,
+    observation_noise: tuple[float, float] = (0.0, 0.0),
+    action_delay: int = 0,
     encoding: str = "realaigym",
     max_velocity: float = 30.0,
     normalize_observations: bool = True,
@@ -60,9 +67,13 @@ def make_training_env(
 ) -> TransformedEnv:
     """A batched training env (``batch_size = [num_envs]``, or the given shape) for ``robot``.
 
-    The composition (in this order): :class:`GaussianReset` (x0 ~ N(reset_mean, reset_std²)),
-    :class:`AngleEncoding` + :class:`VelocityNormalization` (``"observation"`` =
-    ``encode_observation(state, encoding, max_velocity)``), :class:`QuadraticCostReward`
+    The composition (in this order): :class:`PlantRandomization` (only if ``randomization`` gives a range: per-env
+    plant parameters drawn at every reset; the base env then has ``per_env_params=True``), :class:`ActionDelay`
+    (only if ``action_delay`` k > 0: actions act d ~ U{0..k} steps late), :class:`GaussianReset`
+    (x0 ~ N(reset_mean, reset_std²)), :class:`ObservationNoise` (only if ``observation_noise`` = (σ_q, σ_q̇) is not
+    0: the observation is encoded from ``"measured_state"`` = state + noise), :class:`AngleEncoding` +
+    :class:`VelocityNormalization` (``"observation"`` = ``encode_observation(state, encoding, max_velocity)``),
+    :class:`QuadraticCostReward`
     (r = −α[eᵀQe + R τ²] on the next state), :class:`UptimeBonus` (r += b·1[y_ee > h·(l1 + l2)], only if
     ``uptime_bonus`` b > 0; h = ``uptime_height``), :class:`VelocityLimit` (only if ``velocity_limit`` v̄ is
     given: a step to max|q̇| > v̄ terminates if ``velocity_limit_terminate`` and costs ``velocity_limit_penalty``),
@@ -77,7 +88,9 @@ def make_training_env(
     ``substeps`` n integrates each step as n steps of dt/n (the hardware plant: dt 0.01, n = 5; see
     :class:`DoublePendulumEnv`). ``compile_dynamics=True`` runs the plant step as one compiled kernel.
     ``passive_torque_limit`` τ_p > 0 gives one action per joint (the passive joint's motor up to τ_p N m; see
-    :class:`DoublePendulumEnv`), 0 one action on the actuated joint.
+    :class:`DoublePendulumEnv`), 0 one action on the actuated joint. ``randomization`` is a preset name of
+    :data:`~areapo_torchrl.transforms.RANDOMIZATION_PRESETS` or ``{field: (low, high) factor range}`` (with an
+    optional ``"preset"`` entry whose ranges the others replace); see :class:`PlantRandomization`.
     Keys: ``"observation"`` (policy input), ``"state"`` (raw), ``"action"`` ∈ [−1, 1], ``"reward"``,
     ``"done"``, ``"terminated"``, ``"truncated"``, ``"is_init"`` (+ ``"step_count"`` with a step limit).
     """
@@ -91,6 +104,13 @@ def make_training_env(
     ):
         raise ValueError(f"max_episode_steps must be None or a positive int, got {max_episode_steps!r}")
     reset_std = resolve_reset_std(reset_std)
+    if isinstance(randomization, str):
+        randomization = {"preset": randomization}
+    randomization = dict(randomization or {})
+    ranges = resolve_randomization(randomization.pop("preset", None), randomization)
+    noise = ObservationNoise(*observation_noise)  # validates the arguments even when σ = 0
+    if isinstance(action_delay, bool) or not isinstance(action_delay, int) or action_delay < 0:
+        raise ValueError(f"action_delay must be an integer >= 0 (control steps; 0 = none), got {action_delay!r}")
 
     base = DoublePendulumEnv(
         robot,
@@ -103,11 +123,20 @@ def make_training_env(
         dtype=dtype,
         compile_dynamics=compile_dynamics,
         passive_torque_limit=passive_torque_limit,
+        per_env_params=bool(ranges),
         seed=seed,
     )
-    transforms: list[Transform] = [
-        GaussianReset(reset_mean, reset_std),
-        AngleEncoding(encoding),
+    transforms: list[Transform] = []
+    if ranges:
+        transforms.append(PlantRandomization(base.plant, ranges))
+    if action_delay:
+        transforms.append(ActionDelay(action_delay))
+    transforms.append(GaussianReset(reset_mean, reset_std))
+    noisy = bool(noise.std.any())
+    if noisy:
+        transforms.append(noise)
+    transforms += [
+        AngleEncoding(encoding, in_key=noise.out_keys[0] if noisy else "state"),
         VelocityNormalization(max_velocity),
         QuadraticCostReward(goal, reward_q, reward_r, reward_alpha),
     ]

@@ -47,7 +47,8 @@ def env_kwargs(cfg: DictConfig) -> dict[str, Any]:
     """Keyword arguments of ``make_training_env`` from ``cfg.robot``, ``cfg.env`` and ``cfg.device``
     (plain types, so they pickle into collector worker processes). The plant is ``env.plant``, or the robot's
     (``robot.plant``) where that is null; fields newer than a config (``env.plant``, ``env.substeps``,
-    ``env.passive_torque_limit``, ``env.velocity_limit``) take the values that reproduce the env before them."""
+    ``env.passive_torque_limit``, ``env.velocity_limit``, ``env.randomization``, ``env.observation_noise``,
+    ``env.action_delay``) take the values that reproduce the env before them."""
     env = cfg.env
     reset_std = OmegaConf.to_container(env.reset_std) if OmegaConf.is_list(env.reset_std) else float(env.reset_std)
     limit = env.get("velocity_limit") or {}
@@ -71,6 +72,11 @@ def env_kwargs(cfg: DictConfig) -> dict[str, Any]:
         "velocity_limit": None if limit.get("limit") is None else float(limit["limit"]),
         "velocity_limit_terminate": bool(limit.get("terminate", True)),
         "velocity_limit_penalty": float(limit.get("penalty", 0.0)),
+        "randomization": OmegaConf.to_container(env.randomization) if env.get("randomization") else None,
+        "observation_noise": tuple(
+            float((env.get("observation_noise") or {}).get(k, 0.0)) for k in ("angle_std", "velocity_std")
+        ),
+        "action_delay": int(env.get("action_delay", 0)),
         "encoding": env.encoding,
         "max_velocity": float(env.max_velocity),
         "normalize_observations": bool(env.normalize_observations),

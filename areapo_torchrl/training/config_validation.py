@@ -225,6 +225,10 @@ def validate_config(cfg: DictConfig) -> DictConfig:
             "env.velocity_limit: a limit with terminate=false and penalty=0 does nothing; set one of them, "
             "or limit=null"
         )
+    _check_randomization(c)
+    c.non_negative("env.observation_noise.angle_std")
+    c.non_negative("env.observation_noise.velocity_std")
+    c.non_negative_int("env.action_delay")
     c.boolean("env.normalize_observations")
     c.positive("env.obs_norm_eps")
     c.positive("env.obs_norm_clip")
@@ -302,6 +306,26 @@ def _changes(value: Any, name: str, total_frames: Any) -> bool:
         return not parse_schedule(spec, name=name, size=4 if name == "env.reward.q" else None, until=until).is_constant
     except ValueError:
         return False
+
+
+def _check_randomization(c: _Checker) -> None:
+    """``env.randomization``: a known preset (or null) and per-field factor ranges (null or [low, high])."""
+    from areapo_torchrl.transforms.plant_randomization import RANDOMIZATION_PRESETS, check_randomization_ranges
+
+    block = c.get("env.randomization")
+    if block is _MISSING or not isinstance(block, DictConfig):
+        c.errors.append(f"env.randomization: must be a mapping of factor ranges, got {block!r}")
+        return
+    spec = OmegaConf.to_container(block, resolve=True)
+    preset = spec.pop("preset", None)
+    if preset is not None and preset not in RANDOMIZATION_PRESETS:
+        allowed = sorted(RANDOMIZATION_PRESETS)
+        c.errors.append(f"env.randomization.preset: must be null or one of {allowed}, got {preset!r}")
+    for name, value in spec.items():
+        try:
+            check_randomization_ranges({name: value}, prefix="env.randomization.")
+        except ValueError as e:
+            c.errors.append(str(e))
 
 
 def _is_known_plant(name: Any) -> bool:

@@ -1,14 +1,25 @@
 """torchrl transforms of the AR-EAPO double-pendulum MDP (one concept per module) and their pure maths.
 
-Training order (what :func:`areapo_torchrl.envs.make_training_env` composes): :class:`GaussianReset`,
+Training order (what :func:`areapo_torchrl.envs.make_training_env` composes): (:class:`PlantRandomization`),
+(:class:`ActionDelay`), :class:`GaussianReset`, (:class:`ObservationNoise`; these three: domain randomisation, off
+by default),
 :class:`AngleEncoding`, :class:`VelocityNormalization`, :class:`QuadraticCostReward`, (:class:`UptimeBonus`),
 (:class:`VelocityLimit`), (``StepCounter``), :class:`BernoulliTruncation`, :class:`RunningObservationNorm`,
 ``InitTracker``.
 """
 
+from areapo_torchrl.transforms.action_delay import ActionDelay
 from areapo_torchrl.transforms.angle_encoding import AngleEncoding
 from areapo_torchrl.transforms.gaussian_reset import RESET_PRESETS, GaussianReset, resolve_reset_std
+from areapo_torchrl.transforms.observation_noise import ObservationNoise
 from areapo_torchrl.transforms.observation_normalization import RunningObservationNorm
+from areapo_torchrl.transforms.plant_randomization import (
+    RANDOMIZATION_PRESETS,
+    RANDOMIZED_FIELDS,
+    PlantRandomization,
+    check_randomization_ranges,
+    resolve_randomization,
+)
 from areapo_torchrl.transforms.quadratic_cost_reward import REWARD_PRESETS, QuadraticCostReward
 from areapo_torchrl.transforms.random_truncation import (
     P_TRUNC_ICRA2025,
@@ -29,16 +40,23 @@ __all__ = [
     "MAX_VELOCITY_V3",
     "P_TRUNC_ICRA2025",
     "P_TRUNC_IROS2024",
+    "RANDOMIZATION_PRESETS",
+    "RANDOMIZED_FIELDS",
     "RESET_PRESETS",
     "REWARD_PRESETS",
+    "ActionDelay",
     "AngleEncoding",
     "BernoulliTruncation",
     "GaussianReset",
+    "ObservationNoise",
+    "PlantRandomization",
     "QuadraticCostReward",
     "RunningObservationNorm",
     "UptimeBonus",
     "VelocityLimit",
     "VelocityNormalization",
+    "check_randomization_ranges",
+    "resolve_randomization",
     "resolve_reset_std",
     "velocity_violation",
 ]

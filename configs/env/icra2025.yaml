@@ -23,6 +23,21 @@ velocity_limit:           # the hardware protocol's limit on |q̇| as a training
   limit: null             # v̄ [rad/s]: a step to max|q̇| > v̄ is a violation; null = no limit
   terminate: true         # a violation sets terminated (not bootstrapped) and done
   penalty: 0.0            # c: r −= c on a violation
+randomization:            # domain randomisation (PlantRandomization): each env's plant drawn at every reset as factors
+                          #   u ~ U[low, high] on the nominal plant, each joint apart; null = nominal. Off here
+  preset: null            # a RANDOMIZATION_PRESETS name (robustness_2025: ±20 %, friction ×0.5-2) or null; the
+                          #   fields below replace its entries where not null
+  m: null                 # masses, e.g. [0.8, 1.2] (low > 0)
+  r: null                 # centre-of-mass distances (low > 0)
+  I: null                 # link inertias (low > 0)
+  Ir: null                # motor inertia (low >= 0)
+  b: null                 # viscous damping (low >= 0)
+  cf: null                # Coulomb friction (low >= 0)
+  torque_gain: null       # motor torque gain k (τ_applied = k·τ; low > 0)
+observation_noise:        # the policy sees state + N(0, σ²) (ObservationNoise), fresh every step; 0 = off
+  angle_std: 0.0          # σ_q [rad]
+  velocity_std: 0.0       # σ_q̇ [rad/s]
+action_delay: 0           # k: each episode's actions act d ~ U{0..k} control steps late (ActionDelay); 0 = off
 max_velocity: 30.0        # velocity normalisation v_max [rad/s]: the v3 (ICRA 2025) controllers use 30
 normalize_observations: true   # running mean/var normalisation of the observation (SB3 VecNormalize, §9 item 10)
 obs_norm_eps: 1.0e-8      # VecNormalize epsilon
