@@ -432,3 +432,54 @@ def test_running_norm_bad_arguments():
     env = DoublePendulumEnv("acrobot", batch_size=(2,))
     with pytest.raises(ValueError, match="has size 6 but the normaliser has dim=4"):
         TransformedEnv(env, Compose(AngleEncoding("trig"), RunningObservationNorm(4))).observation_spec
+
+
+# ------------------------------------------------------------------------------ fast paths (same results)
+def test_combine_moments_gives_the_same_bits_on_numpy_and_torch():
+    from areapo_torchrl.transforms.functional import batch_moments, combine_moments, update_running_moments
+
+    gen = torch.Generator().manual_seed(0)
+    mean, var = torch.randn(6, generator=gen, dtype=torch.float64), torch.rand(6, generator=gen, dtype=torch.float64)
+    batch = torch.randn(37, 6, generator=gen) * 3
+    count = torch.tensor(1234.5, dtype=torch.float64)
+    want = update_running_moments(mean, var, count, batch)
+    batch_mean, batch_var, n_b = batch_moments(batch)
+    got = combine_moments(mean.numpy(), var.numpy(), count.item(), batch_mean.numpy(), batch_var.numpy(), n_b)
+    assert np.array_equal(got[0], want[0].numpy()) and np.array_equal(got[1], want[1].numpy())
+    assert got[2] == want[2].item()
+
+
+def test_reward_follows_its_buffers_when_they_change():
+    reward = QuadraticCostReward()
+    state, torque = random_states(8, dtype=torch.float32), torch.zeros(8, 2)
+    before = reward.reward(state, torque)
+    reward.q_weights.mul_(2.0)  # in place: the cached float32 copy must be refreshed
+    doubled = QuadraticCostReward(q_weights=(200.0, 200.0, 8.0, 4.0))
+    assert torch.equal(reward.reward(state, torque), doubled.reward(state, torque))
+    reward.q_weights = torch.tensor((100.0, 100.0, 4.0, 2.0), dtype=torch.float64)  # replaced
+    assert torch.equal(reward.reward(state, torque), before)
+    reward.goal.zero_()
+    assert torch.equal(reward.reward(state, torque), QuadraticCostReward(goal=(0.0,) * 4).reward(state, torque))
+
+
+def test_partial_reset_rows_follow_an_in_place_change_of_the_reset_mask():
+    from areapo_torchrl.transforms._common import partial_reset_rows
+
+    td = TensorDict(_reset=torch.tensor([[True], [False], [False]]), batch_size=[3])
+    assert partial_reset_rows(td).tolist() == [0]
+    td.get("_reset")[2] = True  # the same tensor, new contents
+    assert partial_reset_rows(td).tolist() == [0, 2]
+    td.get("_reset").fill_(True)
+    assert partial_reset_rows(td) is None
+
+
+def test_running_norm_numpy_and_torch_update_paths_agree(monkeypatch):
+    # the torch path of the moment update (used off CPU and under torch.compile) gives the numpy path's bits
+    obs = random_states(50, dtype=torch.float32)
+    fast, slow = RunningObservationNorm(4), RunningObservationNorm(4)
+    monkeypatch.setattr(torch.compiler, "is_compiling", lambda: False)
+    fast.update(obs)
+    monkeypatch.setattr(torch.compiler, "is_compiling", lambda: True)
+    slow.update(obs)
+    for name in ("mean", "var", "count"):
+        assert torch.equal(getattr(fast, name), getattr(slow, name)), name
