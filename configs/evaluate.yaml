@@ -23,7 +23,8 @@ ray:                           # backend=ray only
   shards: null                 # Ray tasks (contiguous blocks of seeds); null: one per CPU of the Ray cluster
   num_cpus_per_shard: 1
   init_config:                 # ray.init() arguments when no Ray runtime is up yet
-    address: null              #   null: a local Ray instance; auto: join the cluster of `ray start --head`
+    address: null              #   null: $RAY_ADDRESS, a `ray start` cluster here, else a new local instance;
+                               #   local: always a new local instance; auto: join the running cluster
     num_cpus: null             #   local instance only: CPUs it offers (null: all of this machine's)
 plots:
   enabled: true                # <output stem>_timeseries.png (best trial) and <output stem>_scores.png

@@ -11,7 +11,8 @@ num_cpus_per_worker: 1     # Ray CPUs reserved per actor (it also sets the actor
 num_gpus_per_worker: 0     # Ray GPUs per actor (fractions allowed); the learner's device is device.name
 memory_per_worker: null    # bytes of Ray memory reserved per actor; null reserves none
 ray_init_config:           # arguments of ray.init(), used only when no Ray runtime is up in the process yet
-  address: null            #   null: start a local Ray instance; auto: join the cluster of `ray start --head`;
-                           #   ray://<head>:10001: Ray Client to a remote head
+  address: null            #   null: Ray's default ($RAY_ADDRESS, else a `ray start` cluster on this machine, else a
+                           #   new local instance); local: always a new local instance; auto: join the running
+                           #   cluster (an error if none); ray://<head>:10001: Ray Client to a remote head
   num_cpus: null           #   local instance only: CPUs it offers (null: all of this machine's)
   include_dashboard: false

@@ -12,7 +12,8 @@ defaults:
 
 ray:
   init:                    # ray.init() arguments of the sweep's driver
-    address: null          #   null: start a local Ray instance; auto: join the running cluster
+    address: null          #   null: $RAY_ADDRESS, a `ray start` cluster here, else a new local instance;
+                           #   local: always a new local instance; auto: join the running cluster
     num_cpus: null         #   local instance only: CPUs it offers (null: all of this machine's)
     include_dashboard: false
   remote:                  # ray.remote() resources of each job
