@@ -313,6 +313,16 @@ def _fold(p: Plant | _Folded, like: torch.Tensor | None = None) -> _Folded:
     ``like``'s dtype and device), or any object with the same fields (used as it is)."""
     if isinstance(p, _Folded):
         return p
+    if isinstance(p, PlantParams):  # frozen: fold once per instance (the evaluation loop folds at every stage)
+        cached = p.__dict__.get("_folded")
+        if cached is None:
+            cached = _fold_fields(p)
+            object.__setattr__(p, "_folded", cached)
+        return cached
+    return _fold_fields(p, like)
+
+
+def _fold_fields(p: Any, like: torch.Tensor | None = None) -> _Folded:
     src = _Columns(p) if isinstance(p, PlantBatch) else p
     (m1, m2), (l1, _), (r1, r2), (I1, I2) = src.m, src.l, src.r, src.I
     gr, Ir, g = src.gr, src.Ir, src.g
