@@ -14,7 +14,10 @@
 Recipe and bound run in alternating rounds (``--rounds``) and report medians, because the 2-core machine is
 shared: a busy neighbour slows single iterations several-fold. ``wall_frames_per_s`` includes the set-up.
 
-Last stdout line: JSON with ``frames_per_s``, ``bound_frames_per_s``, ``ratio``, ``peak_rss_mb`` (+ details).
+Last stdout line: JSON with ``frames_per_s``, ``bound_frames_per_s``, ``ratio``, ``peak_rss_mb`` (+ details:
+``collect_share`` = the share of an iteration spent collecting, which the bound does not do, and
+``update_ratio`` = bound time / the recipe's update time, estimator and minibatch loss included, i.e. what the
+ratio would be if collection cost nothing; the line before it says the same in words).
 ``--profile`` prints the top of a cProfile of one recipe iteration instead.
 """
 
@@ -185,10 +188,17 @@ def main() -> None:
         "update_s_per_iter": median(recipe["update"]),
         "bound_s_per_iter": median(bound),
         "wall_frames_per_s": FRAMES_PER_BATCH / median(recipe["wall"]),
+        "collect_share": median(recipe["collect"]) / median(recipe["iteration"]),
+        "update_ratio": median(bound) / median(recipe["update"]),
         "threads": torch.get_num_threads(),
         "iterations": args.iterations * args.rounds,
         "device": args.device,
     }
+    print(
+        f"recipe {frames_per_s:,.0f} frames/s, bound {bound_frames_per_s:,.0f} frames/s: ratio {report['ratio']:.2f} "
+        f"(collection {report['collect_share']:.0%} of an iteration; update alone vs the bound "
+        f"{report['update_ratio']:.2f})"
+    )
     print(json.dumps({k: round(v, 4) if isinstance(v, float) else v for k, v in report.items()}))
 
 
