@@ -2,8 +2,9 @@
 
     python benchmarks/train_throughput.py [--iterations 3] [--rounds 3] [--warmup 1] [--threads N] [--profile]
 
-1. The recipe: ``recipes/train.py``'s ``train()`` with the report's shapes (64 envs × 128 steps, 6 epochs,
-   minibatch 1024, networks 256/512), no logger, no evaluation, for ``warmup + iterations`` iterations;
+1. The recipe: ``areapo_torchrl.training.loop.train()`` (what ``recipes/train.py`` runs) with the report's shapes
+   (64 envs × 128 steps, 6 epochs, minibatch 1024, networks 256/512), no logger, no evaluation, for
+   ``warmup + iterations`` iterations;
    ``frames_per_s`` = 8192 / (median post-warm-up iteration time: collect + estimate + update; no evaluation
    or checkpoint in these iterations).
 2. The bound: a bare-torch loop (no torchrl, no env) doing the same SGD work: the same ``PolicyNetwork`` and
@@ -24,31 +25,22 @@ ratio would be if collection cost nothing; the line before it says the same in w
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import math
 import os
 import resource
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import torch
 
+from areapo_torchrl.training.loop import train
+
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 FRAMES_PER_BATCH = 64 * 128
 EPOCHS, MINIBATCH = 6, 1024
-
-
-def load_recipe():
-    """``recipes/train.py`` as a module (it is a script, not part of the package)."""
-    spec = importlib.util.spec_from_file_location("areapo_train_recipe", PROJECT_ROOT / "recipes" / "train.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 def recipe_config(iterations: int, device: str):
@@ -69,11 +61,10 @@ def recipe_config(iterations: int, device: str):
 
 def run_recipe(iterations: int, warmup: int, device: str) -> dict[str, list[float]]:
     """Per post-warm-up iteration: total, collect and update seconds; plus the wall time of ``train()``."""
-    recipe = load_recipe()
     cfg = recipe_config(warmup + iterations, device)
     with tempfile.TemporaryDirectory() as run_dir:
         start = time.perf_counter()
-        result = recipe.train(cfg, run_dir=run_dir)
+        result = train(cfg, run_dir=run_dir)
         wall = time.perf_counter() - start
     timed = result.history[warmup:]
     return {
@@ -142,12 +133,11 @@ def profile_recipe(device: str, top: int) -> None:
     import cProfile
     import pstats
 
-    recipe = load_recipe()
     cfg = recipe_config(3, device)
     with tempfile.TemporaryDirectory() as run_dir:
         profiler = cProfile.Profile()
         profiler.enable()
-        recipe.train(cfg, run_dir=run_dir)
+        train(cfg, run_dir=run_dir)
         profiler.disable()
     pstats.Stats(profiler).sort_stats("tottime").print_stats(top)
     pstats.Stats(profiler).sort_stats("cumulative").print_stats(top)

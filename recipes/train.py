@@ -10,244 +10,31 @@
     python recipes/train.py init_from=<ckpt> env=icra2025_var4 algo.total_frames=40_000_000  # fine-tune a run
     python recipes/train.py +experiment=pendubot_one_run   # a one-run preset: lr, τ, p_trunc, rewards on schedules
 
-One iteration (areapo.md §5): collect num_envs × rollout_steps frames with the sampling policy → AREntropyGAE
-advantages with the current gains, then one gain update → `epochs` passes of minibatches drawn without
-replacement → AREAPOLoss → Adam with a global grad-norm clip → the scheduled values (Adam lr, τ, p_trunc, reward
-weights) for the next batch. Every `eval.interval_frames` the deterministic policy is evaluated (RealAI score,
-ICRA 2025 protocol), logged as a row of evaluations.csv, and the best one is kept as checkpoints/best.pt.
-Ctrl-C or SIGTERM stops the run at the end of its iteration, after writing checkpoints/last.pt, and prints the
-command that resumes it (a second Ctrl-C stops at once).
+The loop is ``areapo_torchrl.training.loop.train`` (import it from there to run it in-process; ``train`` and
+``TrainResult`` are re-exported here for code that loaded them from this file). One iteration: collect
+num_envs × rollout_steps frames with the sampling policy → AREntropyGAE advantages with the current gains, then one
+gain update → `epochs` passes of minibatches drawn without replacement → AREAPOLoss → Adam with a global grad-norm
+clip → the scheduled values (Adam lr, τ, p_trunc, reward weights) for the next batch. Every `eval.interval_frames`
+the deterministic policy is evaluated (RealAI score, ICRA 2025 protocol), logged as a row of evaluations.csv, and
+the best one is kept as checkpoints/best.pt. Ctrl-C or SIGTERM stops the run at the end of its iteration, after
+writing checkpoints/last.pt, and prints the command that resumes it (a second Ctrl-C stops at once).
 """
 
 from __future__ import annotations
 
-import logging
-import math
 import os
 import sys
-import time
-from dataclasses import dataclass, field
-from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig
-from tqdm import tqdm
 
-from areapo_torchrl.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from areapo_torchrl.training.builders import (
-    make_actor_critic,
-    make_collector,
-    make_env,
-    make_estimator,
-    make_logger,
-    make_loss,
-    make_optimizer,
-    make_replay_buffer,
-)
-from areapo_torchrl.training.config_validation import validate_config
-from areapo_torchrl.training.evaluation import make_evaluator
-from areapo_torchrl.training.evaluation_log import EVALUATIONS_CSV, EvaluationLog
-from areapo_torchrl.training.gradient_step import gradient_step
-from areapo_torchrl.training.metrics import MinibatchMeans, iteration_metrics
-from areapo_torchrl.training.runtime import (
-    FrameSchedule,
-    GracefulStop,
-    RunClock,
-    configure_torch,
-    resolve_run_dir,
-    resume_command,
-    seed_everything,
-)
-from areapo_torchrl.training.scheduled_values import run_schedules
-from areapo_torchrl.training.state import (
-    RunCounters,
-    TrainingParts,
-    check_resume_compatible,
-    policy_bundle,
-    pull_worker_statistics,
-    restore_training_state,
-    training_state,
-    warm_start_training_state,
-)
+from areapo_torchrl.training.loop import TrainResult, train
+from areapo_torchrl.training.runtime import GracefulStop
 
-log = logging.getLogger("areapo_torchrl.train")
+__all__ = ["TrainResult", "main", "train"]
+
 # hydra/launcher=ray_sweep starts Ray before train() runs: no usage-statistics report (nothing tries the network)
 os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-
-
-@dataclass
-class TrainResult:
-    """What a run did: where it wrote, how far it got, its scores and per-iteration metrics."""
-
-    run_dir: Path
-    frames: int
-    iterations: int
-    best_score: float | None
-    last_score: float | None
-    last_checkpoint: Path | None
-    best_checkpoint: Path | None
-    history: list[dict[str, float]] = field(default_factory=list)
-    stopped_by: str | None = None  # "SIGINT" / "SIGTERM": stopped early, after writing last_checkpoint
-
-
-def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
-    """Runs the recipe for the composed config ``cfg`` (``configs/train.yaml``); returns a TrainResult."""
-    validate_config(cfg)
-    run_dir = resolve_run_dir(run_dir)
-    configure_torch(cfg.device)
-    seed_everything(cfg.seed)
-    start_from = cfg.resume or cfg.init_from  # validate_config allows one of them at most
-    checkpoint = load_checkpoint(start_from) if start_from else None
-    if cfg.resume:
-        check_resume_compatible(checkpoint["config"], cfg, cfg.resume)
-
-    # ---- the parts: one batched env with the training transforms, actor/critic, estimator, loss, optimiser
-    env = make_env(cfg)
-    actor, critic = make_actor_critic(cfg, env)
-    estimator = make_estimator(cfg, critic)
-    loss_module = make_loss(cfg, actor, critic, estimator)
-    optimizer = make_optimizer(cfg, loss_module)
-    buffer = make_replay_buffer(cfg)
-    parameters = list(loss_module.parameters())
-    frames_per_batch = int(cfg.algo.num_envs * cfg.algo.rollout_steps)
-    total_iterations = math.ceil(cfg.algo.total_frames / frames_per_batch)
-    done_iterations = 0 if checkpoint is None else int(checkpoint["iteration"])
-    if done_iterations >= total_iterations:
-        raise CheckpointError(
-            f"{start_from} already holds {checkpoint['frames']} frames: raise algo.total_frames "
-            f"(now {cfg.algo.total_frames}) to continue it"
-        )
-    remaining_frames = (total_iterations - done_iterations) * frames_per_batch
-    with GracefulStop.ignored_by_new_processes():  # a Ctrl-C of the terminal then reaches only this process
-        collector = make_collector(cfg, env, actor, total_frames=remaining_frames)
-    schedules = run_schedules(cfg, checkpoint)  # lr, τ, p_trunc, reward weights over frames (resume: the checkpoint's)
-    parts = TrainingParts(env, actor, critic, estimator, optimizer, buffer, collector, schedules)
-    if checkpoint is None:
-        counters = RunCounters()
-    elif cfg.resume:
-        counters = restore_training_state(checkpoint, parts)
-        log.info("resumed %s at %d frames (%.0f s)", cfg.resume, counters.frames, counters.wall_time_s)
-    else:
-        counters = warm_start_training_state(checkpoint, parts, cfg.init_from)
-        log.info("fine-tuning %s from %d frames (%.0f s)", cfg.init_from, counters.frames, counters.wall_time_s)
-    clock = RunClock(counters.wall_time_s)  # the run's wall-clock seconds; a resumed run continues its checkpoint's
-
-    # ---- around the loop: evaluation, logging, checkpoints, progress bar
-    evaluator = make_evaluator(cfg)
-    evaluation_log = EvaluationLog(run_dir / EVALUATIONS_CSV)
-    logger = make_logger(cfg, run_dir)
-    checkpoint_dir = run_dir / cfg.checkpoint.dir
-    eval_schedule = FrameSchedule(int(cfg.eval.interval_frames))
-    checkpoint_schedule = FrameSchedule(int(cfg.checkpoint.interval_frames))
-    result = TrainResult(run_dir, counters.frames, counters.iteration, counters.best_score, None, None, None)
-    bar = tqdm(
-        total=total_iterations * frames_per_batch,
-        initial=counters.frames,
-        unit="frames",
-        unit_scale=True,
-        disable=not cfg.progress_bar,
-        dynamic_ncols=True,
-    )
-
-    def write_checkpoint(name: str) -> Path:
-        pull_worker_statistics(collector, env)
-        counters.wall_time_s = clock.seconds()
-        return save_checkpoint(training_state(cfg, counters, parts), checkpoint_dir / name)
-
-    stop = GracefulStop().install()  # SIGINT / SIGTERM: stop after this iteration, with last.pt written
-    try:
-        scheduled = schedules.apply(counters.frames, optimizer, estimator, env)
-        iteration_start = time.perf_counter()
-        # ---- 1. collect: num_envs × rollout_steps frames, actions sampled from the policy
-        for data in collector:
-            collected = time.perf_counter()
-            frames_before = counters.frames
-            counters.frames += data.numel()
-            counters.iteration += 1
-
-            # ---- 2. AREntropyGAE: advantages centred by the current gains ρ_r, ρ_e; then one gain update
-            #         (shifted: the critic runs once over the batch's distinct observations)
-            data = estimator(data, update_gain=True)
-
-            # ---- 3. epochs × minibatches without replacement → AREAPOLoss → Adam with grad-norm clip
-            #         (a step whose gradient is not finite is skipped)
-            buffer.extend(data.reshape(-1).select(*loss_module.in_keys))
-            minibatch_means = MinibatchMeans()
-            for _ in range(cfg.algo.epochs):
-                for minibatch in buffer:
-                    losses = loss_module(minibatch)
-                    loss = sum(value for key, value in losses.items() if key.startswith("loss_"))
-                    if gradient_step(loss, optimizer, parameters, cfg.algo.max_grad_norm):
-                        minibatch_means.add(losses)
-                    else:  # a non-finite loss or gradient: the step is skipped and counted
-                        minibatch_means.skipped += 1
-            collector.update_policy_weights_()
-
-            # ---- 4. evaluate and keep the best; log; checkpoint (and stop here after a SIGINT / SIGTERM)
-            updated = time.perf_counter()
-            frames_per_s = data.numel() / (updated - iteration_start)
-            metrics = iteration_metrics(
-                data,
-                minibatch_means,
-                estimator,
-                frames=counters.frames,
-                frames_per_s=frames_per_s,
-                seconds={"collect": collected - iteration_start, "update": updated - collected},
-            )
-            metrics.update(scheduled)  # the values this iteration ran with: train/lr, train/tau, env/p_trunc, ...
-            is_last = counters.iteration >= total_iterations
-            if eval_schedule.due(frames_before, counters.frames) or (is_last and cfg.eval.at_end):
-                pull_worker_statistics(collector, env)
-                scores = evaluator(policy_bundle(cfg, actor, env), actor)
-                metrics.update({f"eval/{k}": v for k, v in scores.items()})
-                result.last_score = scores["score"]
-                if counters.best_score is None or scores["score"] > counters.best_score:
-                    counters.best_score = scores["score"]
-                    result.best_checkpoint = write_checkpoint("best.pt")
-                log.info(
-                    "frames %d: eval score %.4f (best %.4f)",
-                    counters.frames,
-                    scores["score"],
-                    counters.best_score,
-                )
-                evaluation_log.write(
-                    frames=counters.frames, iteration=counters.iteration, wall_time_s=clock.seconds(), scores=scores
-                )
-            if logger is not None:
-                logger.log_metrics(metrics, step=counters.frames)
-            result.history.append(metrics)
-            bar.update(data.numel())
-            score = "-" if result.last_score is None else f"{result.last_score:.3f}"
-            bar.set_postfix(fps=f"{frames_per_s:.0f}", score=score, refresh=False)
-            stopping = stop.requested  # SIGINT / SIGTERM during this iteration: last.pt, then stop
-            if checkpoint_schedule.due(frames_before, counters.frames) or is_last or stopping:
-                result.last_checkpoint = write_checkpoint("last.pt")
-            if stopping:
-                result.stopped_by = stopping
-                break
-
-            # ---- 5. the schedules' values for the next batch: Adam lr, τ, p_trunc, reward weights
-            scheduled = schedules.apply(counters.frames, optimizer, estimator, env)
-            iteration_start = time.perf_counter()
-    finally:
-        stop.restore()
-        bar.close()
-        collector.shutdown()
-        if logger is not None and cfg.logger.backend == "wandb":
-            logger.experiment.finish()
-    result.frames, result.iterations, result.best_score = (
-        counters.frames,
-        counters.iteration,
-        counters.best_score,
-    )
-    if result.stopped_by:
-        print(
-            f"{result.stopped_by}: stopped at {counters.frames} frames; {result.last_checkpoint} written. "
-            f"Continue with:\n  {resume_command(result.last_checkpoint, run_dir)}",
-            file=sys.stderr,
-            flush=True,
-        )
-    return result
 
 
 @hydra.main(config_path="../configs", config_name="train", version_base="1.3")

@@ -4,7 +4,6 @@ schedules, stopping with SIGINT / SIGTERM, learning."""
 
 from __future__ import annotations
 
-import importlib.util
 import itertools
 import json
 import os
@@ -24,8 +23,10 @@ from omegaconf import OmegaConf
 from areapo_torchrl.checkpoint import CheckpointError, load_checkpoint
 from areapo_torchrl.evaluation import PolicyController, load_controller
 from areapo_torchrl.modules.networks import PolicyNetwork
+from areapo_torchrl.training import loop
 from areapo_torchrl.training.config_validation import ConfigError, validate_config
 from areapo_torchrl.training.evaluation_log import EVALUATIONS_CSV, read_evaluation_log
+from areapo_torchrl.training.loop import train
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 CONFIG_DIR = PROJECT_ROOT / "configs"
@@ -50,16 +51,6 @@ TINY = [
 def compose_config(overrides: list[str]):
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
         return compose("train", overrides=overrides)
-
-
-@pytest.fixture(scope="module")
-def recipe():
-    """``recipes/train.py`` imported as a module (it is a script, not part of the package)."""
-    spec = importlib.util.spec_from_file_location("areapo_train_recipe", PROJECT_ROOT / "recipes" / "train.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 def _state(path: Path) -> dict:
@@ -265,20 +256,20 @@ def test_every_bad_field_is_reported_at_once():
     ]
 
 
-def test_train_refuses_a_bad_config_before_building_anything(recipe, tmp_path):
+def test_train_refuses_a_bad_config_before_building_anything(tmp_path):
     with pytest.raises(ConfigError, match=r"algo\.epochs"):
-        recipe.train(compose_config([*TINY, "algo.epochs=0"]), run_dir=tmp_path)
+        train(compose_config([*TINY, "algo.epochs=0"]), run_dir=tmp_path)
     assert not (tmp_path / "checkpoints").exists()
 
 
 # ----------------------------------------------------------------------------------------------- runs
 @pytest.fixture(scope="module")
-def tiny_runs(recipe, tmp_path_factory):
+def tiny_runs(tmp_path_factory):
     """An uninterrupted 4-iteration run, its 2-iteration prefix, and the prefix resumed to 4 iterations."""
     root = tmp_path_factory.mktemp("runs")
-    full = recipe.train(compose_config([*TINY, "logger=csv"]), run_dir=root / "full")
-    half = recipe.train(compose_config([*TINY, "algo.total_frames=512"]), run_dir=root / "half")
-    resumed = recipe.train(compose_config([*TINY, f"resume={half.last_checkpoint}"]), run_dir=root / "resumed")
+    full = train(compose_config([*TINY, "logger=csv"]), run_dir=root / "full")
+    half = train(compose_config([*TINY, "algo.total_frames=512"]), run_dir=root / "half")
+    resumed = train(compose_config([*TINY, f"resume={half.last_checkpoint}"]), run_dir=root / "resumed")
     return full, half, resumed
 
 
@@ -321,16 +312,16 @@ def test_evaluations_csv_has_a_row_per_evaluation(tiny_runs):
     assert resumed_rows[0]["wall_time_s"] > _state(half.last_checkpoint)["wall_time_s"] > 0
 
 
-def test_same_seed_gives_the_same_run_and_another_seed_does_not(recipe, tiny_runs, tmp_path):
+def test_same_seed_gives_the_same_run_and_another_seed_does_not(tiny_runs, tmp_path):
     full = tiny_runs[0]
-    again = recipe.train(compose_config(TINY), run_dir=tmp_path / "again")
-    other = recipe.train(compose_config([*TINY, "seed=1"]), run_dir=tmp_path / "other")
+    again = train(compose_config(TINY), run_dir=tmp_path / "again")
+    other = train(compose_config([*TINY, "seed=1"]), run_dir=tmp_path / "other")
     assert _without_timing(again.history) == _without_timing(full.history)
     _assert_same_tensors(_state(again.last_checkpoint)["actor"], _state(full.last_checkpoint)["actor"])
     assert other.history[-1]["train/reward"] != full.history[-1]["train/reward"]
 
 
-def test_resume_with_a_different_config_is_refused(recipe, tiny_runs, tmp_path):
+def test_resume_with_a_different_config_is_refused(tiny_runs, tmp_path):
     half = tiny_runs[1]
     cfg = compose_config([*TINY, "algo.tau=0.5", "env.p_trunc=0.01", f"resume={half.last_checkpoint}"])
     with pytest.raises(
@@ -338,30 +329,30 @@ def test_resume_with_a_different_config_is_refused(recipe, tiny_runs, tmp_path):
         match=r"(?s)config differs.*algo\.tau: 1\.5 in the checkpoint, 0\.5 now"
         r".*env\.p_trunc",
     ):
-        recipe.train(cfg, run_dir=tmp_path)
+        train(cfg, run_dir=tmp_path)
     done = compose_config([*TINY, "algo.total_frames=512", f"resume={half.last_checkpoint}"])
     with pytest.raises(CheckpointError, match=r"raise algo\.total_frames"):
-        recipe.train(done, run_dir=tmp_path)
+        train(done, run_dir=tmp_path)
 
 
-def test_a_checkpoint_older_than_a_config_field_resumes_as_if_it_had_its_default(recipe, tiny_runs, tmp_path):
+def test_a_checkpoint_older_than_a_config_field_resumes_as_if_it_had_its_default(tiny_runs, tmp_path):
     state = load_checkpoint(tiny_runs[1].last_checkpoint)
     for field in ("uptime_bonus", "uptime_height"):  # fields added after the first checkpoints were written
         del state["config"]["env"]["reward"][field]
     old = tmp_path / "old.pt"
     torch.save(state, old)
-    assert recipe.train(compose_config([*TINY, f"resume={old}"]), run_dir=tmp_path / "resumed").frames == 1024
+    assert train(compose_config([*TINY, f"resume={old}"]), run_dir=tmp_path / "resumed").frames == 1024
     shaped = compose_config([*TINY, "env.reward.uptime_bonus=1.0", f"resume={old}"])
     with pytest.raises(CheckpointError, match=r"env\.reward\.uptime_bonus: 0\.0 in the checkpoint, 1\.0 now"):
-        recipe.train(shaped, run_dir=tmp_path / "shaped")
+        train(shaped, run_dir=tmp_path / "shaped")
 
 
-def test_fine_tuning_starts_from_the_learner_under_a_new_config(recipe, tiny_runs, tmp_path):
+def test_fine_tuning_starts_from_the_learner_under_a_new_config(tiny_runs, tmp_path):
     half = tiny_runs[1]
     start = load_checkpoint(half.last_checkpoint)
     overrides = [*TINY, "env.p_trunc=0.01", "algo.lr=1e-4", "algo.total_frames=768"]
     overrides.append(f"init_from={half.last_checkpoint}")
-    tuned = recipe.train(compose_config(overrides), run_dir=tmp_path / "tuned")
+    tuned = train(compose_config(overrides), run_dir=tmp_path / "tuned")
     state = load_checkpoint(tuned.last_checkpoint)
     assert (state["frames"], state["iteration"]) == (768, 3)  # counts on from the checkpoint's 512 frames
     assert state["wall_time_s"] > start["wall_time_s"]
@@ -370,24 +361,24 @@ def test_fine_tuning_starts_from_the_learner_under_a_new_config(recipe, tiny_run
     step = next(iter(state["optimizer"]["state"].values()))["step"]
     start_step = next(iter(start["optimizer"]["state"].values()))["step"]
     assert float(step) > float(start_step) and state["obs_norm"]["count"] > start["obs_norm"]["count"]
-    fresh = recipe.train(compose_config([*TINY, "env.p_trunc=0.01", "algo.total_frames=256"]), run_dir=tmp_path / "f")
+    fresh = train(compose_config([*TINY, "env.p_trunc=0.01", "algo.total_frames=256"]), run_dir=tmp_path / "f")
     fresh_step = next(iter(load_checkpoint(fresh.last_checkpoint)["optimizer"]["state"].values()))["step"]
     assert float(step) - float(start_step) == float(fresh_step)  # one iteration's updates, as a fresh run's
-    resumed = recipe.train(
+    resumed = train(
         compose_config([*overrides[:-1], "algo.total_frames=1024", f"resume={tuned.last_checkpoint}"]),
         run_dir=tmp_path / "resumed",
     )
     assert resumed.frames == 1024
 
 
-def test_fine_tuning_refuses_mismatched_networks_and_resume_together(recipe, tiny_runs, tmp_path):
+def test_fine_tuning_refuses_mismatched_networks_and_resume_together(tiny_runs, tmp_path):
     half = tiny_runs[1]
     wide = compose_config([*TINY, "algo.policy_hidden_sizes=[16,16]", f"init_from={half.last_checkpoint}"])
     with pytest.raises(CheckpointError, match=r"cannot warm-start from .*last\.pt: its networks"):
-        recipe.train(wide, run_dir=tmp_path / "wide")
+        train(wide, run_dir=tmp_path / "wide")
     both = compose_config([*TINY, f"init_from={half.last_checkpoint}", f"resume={half.last_checkpoint}"])
     with pytest.raises(ConfigError, match=r"give one of them"):
-        recipe.train(both, run_dir=tmp_path / "both")
+        train(both, run_dir=tmp_path / "both")
 
 
 def test_checkpoint_holds_the_training_state_and_a_deployable_bundle(tiny_runs):
@@ -439,6 +430,20 @@ def test_export_recipe_ships_a_small_policy_file_that_deploys(tiny_runs, tmp_pat
         timeout=300,
     )
     assert wrong.returncode == 2 and "pendubot policy" in wrong.stderr and not (tmp_path / "a.pt").exists()
+    hardware = tmp_path / "pendubot-hardware.pt"
+    measured = subprocess.run(
+        [*command, "--robot", "pendubot", "--output", str(hardware), "--seeds", "1", "--protocol", "hardware_2025"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert measured.returncode == 0, measured.stderr
+    assert torch.load(hardware, weights_only=True)["evaluation"]["protocol"] == "hardware_2025"
+    assert "(hardware_2025)" in measured.stdout
+    bad_name = subprocess.run(
+        [*command, "--robot", "pendubot", "--name", "../escape", "--seeds", "0"], capture_output=True, text=True
+    )
+    assert bad_name.returncode == 2 and "'../escape'" in bad_name.stderr
 
 
 def test_smoke_experiment_runs_from_the_command_line(tmp_path):
@@ -520,8 +525,8 @@ def _evaluates(path: Path, output: Path, env: dict) -> None:
     assert 0.0 <= json.loads(output.read_text())["mean_score"] <= 1.0
 
 
-def test_multi_process_collector_trains_and_checkpoints(recipe, tmp_path):
-    result = recipe.train(compose_config([*TINY, "collector=multi_sync", "algo.total_frames=512"]), run_dir=tmp_path)
+def test_multi_process_collector_trains_and_checkpoints(tmp_path):
+    result = train(compose_config([*TINY, "collector=multi_sync", "algo.total_frames=512"]), run_dir=tmp_path)
     state = load_checkpoint(result.last_checkpoint)
     assert result.frames == 512 and state["collector"]["carrier"] is None
     assert state["obs_norm"]["count"] > 100  # worker 0's statistics, not the idle local env's
@@ -529,7 +534,7 @@ def test_multi_process_collector_trains_and_checkpoints(recipe, tmp_path):
 
 
 @pytest.mark.slow
-def test_the_policy_learns(recipe, tmp_path):
+def test_the_policy_learns(tmp_path):
     """20 iterations of 1024 frames: the mean training reward rises clearly (≈ −1.6 → −1.0 on CPU)."""
     cfg = compose_config(
         [
@@ -541,7 +546,7 @@ def test_the_policy_learns(recipe, tmp_path):
             "algo.total_frames=20480",
         ]
     )
-    history = recipe.train(cfg, run_dir=tmp_path).history
+    history = train(cfg, run_dir=tmp_path).history
     rewards = [h["train/reward"] for h in history]
     first, last = sum(rewards[:4]) / 4, sum(rewards[-4:]) / 4
     assert last > first + 0.2, rewards
@@ -569,12 +574,12 @@ class _SignallingLogger:
                 os.kill(os.getpid(), signum)
 
 
-def test_sigterm_writes_last_pt_and_the_resumed_run_continues_the_schedules_exactly(recipe, tmp_path, monkeypatch):
+def test_sigterm_writes_last_pt_and_the_resumed_run_continues_the_schedules_exactly(tmp_path, monkeypatch):
     overrides = [*TINY, *SCHEDULES]
-    straight = recipe.train(compose_config(overrides), run_dir=tmp_path / "straight")
+    straight = train(compose_config(overrides), run_dir=tmp_path / "straight")
     before = signal.getsignal(signal.SIGTERM)
-    monkeypatch.setattr(recipe, "make_logger", lambda cfg, run_dir: _SignallingLogger(512, [signal.SIGTERM]))
-    stopped = recipe.train(compose_config(overrides), run_dir=tmp_path / "stopped")
+    monkeypatch.setattr(loop, "make_logger", lambda cfg, run_dir: _SignallingLogger(512, [signal.SIGTERM]))
+    stopped = train(compose_config(overrides), run_dir=tmp_path / "stopped")
     monkeypatch.undo()
     assert signal.getsignal(signal.SIGTERM) is before  # the handlers are put back
     assert (stopped.stopped_by, stopped.frames) == ("SIGTERM", 512)
@@ -582,7 +587,7 @@ def test_sigterm_writes_last_pt_and_the_resumed_run_continues_the_schedules_exac
     state = load_checkpoint(stopped.last_checkpoint)
     assert state["frames"] == 512 and state["schedules"]["algo.lr"]["until"] == 1024
 
-    resumed = recipe.train(compose_config([*overrides, f"resume={stopped.last_checkpoint}"]), run_dir=tmp_path / "r")
+    resumed = train(compose_config([*overrides, f"resume={stopped.last_checkpoint}"]), run_dir=tmp_path / "r")
     assert resumed.stopped_by is None and resumed.frames == 1024
     assert _without_timing(stopped.history + resumed.history) == _without_timing(straight.history)
     lr = [h["train/lr"] for h in straight.history]
@@ -594,11 +599,11 @@ def test_sigterm_writes_last_pt_and_the_resumed_run_continues_the_schedules_exac
         _assert_same_tensors(a[part], b[part])
 
 
-def test_a_second_sigint_stops_at_once(recipe, tmp_path, monkeypatch):
+def test_a_second_sigint_stops_at_once(tmp_path, monkeypatch):
     before = signal.getsignal(signal.SIGINT)
-    monkeypatch.setattr(recipe, "make_logger", lambda cfg, run_dir: _SignallingLogger(256, [signal.SIGINT] * 2))
+    monkeypatch.setattr(loop, "make_logger", lambda cfg, run_dir: _SignallingLogger(256, [signal.SIGINT] * 2))
     with pytest.raises(KeyboardInterrupt):
-        recipe.train(compose_config(TINY), run_dir=tmp_path)
+        train(compose_config(TINY), run_dir=tmp_path)
     assert signal.getsignal(signal.SIGINT) is before
     assert not (tmp_path / "checkpoints" / "last.pt").exists()
 

@@ -3,8 +3,6 @@ bundle that carries the env's per-joint torque limits and velocity scaling, and 
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import pytest
@@ -15,6 +13,7 @@ from areapo_torchrl.checkpoint import load_checkpoint
 from areapo_torchrl.evaluation import PolicyController, evaluate, load_controller
 from areapo_torchrl.training.evaluation import RealAIEvaluator, make_evaluator
 from areapo_torchrl.training.evaluation_log import read_evaluation_log
+from areapo_torchrl.training.loop import train
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 CONFIG_DIR = PROJECT_ROOT / "configs"
@@ -41,28 +40,19 @@ def _hardware_env_available() -> bool:
     return (CONFIG_DIR / "env" / "hardware2025.yaml").is_file()
 
 
-@pytest.fixture(scope="module")
-def recipe():
-    spec = importlib.util.spec_from_file_location("areapo_train_recipe_hw", PROJECT_ROOT / "recipes" / "train.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.mark.parametrize(
     ("env", "robot", "torque_limits", "max_velocity", "action_dim"),
     [("hardware2025", "acrobot", [0.5, 6.0], 20.0, 2), ("icra2025", "pendubot", [6.0, 0.0], 30.0, 1)],
 )
 def test_smoke_training_keeps_the_best_checkpoint_by_the_hardware_protocol(
-    recipe, tmp_path, env, robot, torque_limits, max_velocity, action_dim
+    tmp_path, env, robot, torque_limits, max_velocity, action_dim
 ):
     if env == "hardware2025" and not _hardware_env_available():
         pytest.skip("configs/env/hardware2025.yaml is not there yet")
     cfg = _config([*TINY, *HARDWARE_EVAL, f"env={env}", f"robot={robot}"])
     evaluator = make_evaluator(cfg)
     assert isinstance(evaluator, RealAIEvaluator) and evaluator.kwargs["protocol"] == "hardware_2025"
-    result = recipe.train(cfg, run_dir=tmp_path / "run")
+    result = train(cfg, run_dir=tmp_path / "run")
     rows = read_evaluation_log(tmp_path / "run")
     assert [r["frames"] for r in rows] == [256, 512]
     best = load_checkpoint(result.best_checkpoint)

@@ -1,6 +1,6 @@
-"""The training recipe's helpers (the loop itself is ``recipes/train.py``).
+"""The training loop and its helpers.
 
-``config_validation`` (``validate_config``), ``builders`` (env, actor/critic, estimator, loss, optimiser,
+``loop`` (``train(cfg, run_dir=None) -> TrainResult``, the loop that ``recipes/train.py`` runs), ``config_validation`` (``validate_config``), ``builders`` (env, actor/critic, estimator, loss, optimiser,
 collector, replay buffer, logger from the config), ``state`` (what a checkpoint holds; resume),
 ``evaluation`` (periodic evaluation), ``evaluation_log`` (the run's ``evaluations.csv``), ``metrics``
 (per-iteration metrics), ``runtime`` (seeding, threads, run dir, wall clock, frame schedules).
