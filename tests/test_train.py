@@ -97,7 +97,7 @@ TABLE_ONE_FIELDS = {
     r"gain step size $\eta$": "algo.gain_step_size",
     "learning rate": "algo.lr",
     r"$p_\text{trunc}$": "env.p_trunc",
-    "EAPO $c_2$": "algo.c2",
+    "EAPO $c_2$": "algo.entropy_critic_coeff",
     "log std. init.": "algo.log_std_init",
     "adv. minibatch norm.": "algo.normalize_advantage",
     "max grad. norm.": "algo.max_grad_norm",
@@ -105,7 +105,7 @@ TABLE_ONE_FIELDS = {
     "num. rollout steps": "algo.rollout_steps",
     "num. epochs": "algo.epochs",
     "batch size": "algo.minibatch_size",
-    "vf. coef.": "algo.vf_coef",
+    "vf. coef.": "algo.critic_coeff",
 }
 
 
