@@ -5,7 +5,7 @@
 
 Each size is one batched run of the official protocol (sim_2025, official schedules of seeds 0..N-1). The last
 stdout line is JSON: {"results": [{"trials", "seconds", "trials_per_s", "steps_per_s", "mean_score"}, ...], ...}.
-The official evaluator takes about 6 s per 60 s trial on this machine's CPU (spec realaigym.md §7.2).
+The official evaluator takes about 6 s per 60 s trial on this machine's CPU (docs/realaigym.md#simulator).
 """
 
 from __future__ import annotations

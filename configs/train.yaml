@@ -1,9 +1,9 @@
 # AR-EAPO training recipe (recipes/train.py).
-# The defaults are the ICRA 2025 report's configuration (Table I of shared/spec/paper_icra2025_report.tex,
-# the first table of shared/spec/areapo.md): `python recipes/train.py` is the report's pendubot run (30M frames).
+# The defaults are the ICRA 2025 report's configuration (Table I of the authors' report,
+# docs/algorithm.md#hyperparameters): `python recipes/train.py` is the report's pendubot run (30M frames).
 #   robot=acrobot              the acrobot run
 #   env=icra2025_var4          Table I's "reset noise variance 4.0" (σ = 2) instead of the text's σ = 6.0
-#   env=icra2025_trig          (cos q, sin q) angle encoding: the base of the shipped policies (README Results)
+#   env=icra2025_trig          (cos q, sin q) angle encoding: the base of the shipped policies (docs/results.md)
 #   +experiment=iros2024       the IROS 2024 (AR-EAPO v2) preset: algo=iros2024 env=iros2024
 #   +experiment=smoke          end-to-end in < 1 min on 2 CPU cores
 #   +experiment=acrobot_one_run / pendubot_one_run   the shipped policies' fine-tune chain as schedules, one run

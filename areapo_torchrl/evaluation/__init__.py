@@ -1,5 +1,5 @@
 """The AI Olympics 2025 (ICRA) evaluation protocol, batched: many trials at once, seed-compatible with the official
-evaluator (spec ``realaigym.md`` §3).
+evaluator (docs/realaigym.md#icra-2025-simulation-protocol).
 
 >>> from areapo_torchrl.evaluation import evaluate, load_controller
 >>> result = evaluate(load_controller("zero", "acrobot"), "acrobot", seeds=[0, 1])   # doctest: +SKIP

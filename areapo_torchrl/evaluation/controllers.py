@@ -1,6 +1,7 @@
 """Deployable controllers (batched ``state [N, 4] → torque [N, 2]``) and :func:`load_controller`.
 
-A policy controller is the deterministic AR-EAPO controller of spec §5.2, run from a policy bundle
+A policy controller is the deterministic AR-EAPO controller of docs/realaigym.md#the-released-ar-eapo-controllers, run
+from a policy bundle
 (:mod:`areapo_torchrl.checkpoint`):
 
     o = encode_observation(x, encoding, v_max);  o = clip((o − μ)/sqrt(σ² + ε), ±clip)  (if normalised)

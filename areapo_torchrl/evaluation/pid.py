@@ -1,4 +1,4 @@
-"""RealAIGym's ``PointPIDController`` with ``modulo_angles=False`` (spec §3.2), batched over trials.
+"""RealAIGym's ``PointPIDController`` with ``modulo_angles=False`` (docs/realaigym.md#pid-quirks), batched over trials.
 
 Per call, with the error ``e = q* − q`` (not wrapped) appended to the error history:
 

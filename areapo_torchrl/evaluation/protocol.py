@@ -1,10 +1,11 @@
-"""The AI Olympics 2025 evaluation protocols as small frozen presets (spec ``realaigym.md`` §3).
+"""The AI Olympics 2025 evaluation protocols as small frozen presets (docs/realaigym.md#icra-2025-simulation-protocol).
 
 ``sim_2025`` is the ICRA 2025 simulation stage (``leaderboard/*/simulation_v3``): the frictionless model_1.1 plant,
 RK4 at dt = 0.002 s for 60 s from rest hanging down, 15 random resets of 0.2 s by ``GlobalPolicyTestingControllerV2``
 (PID 10/0.1/1.0 with its 0.001 s PID dt, gravity compensation, both joints), no limits.
 
-``hardware_2025`` is the real-robot stage (``experiments/icra_2025``, spec §3.7) run in simulation: the model_1.0
+``hardware_2025`` is the real-robot stage (``experiments/icra_2025``, docs/realaigym.md#hardware-stage) run in
+simulation: the model_1.0
 plant with motor inertia, damping and Coulomb friction, 10 resets of 1.0 s, PID 2/0/0.3 with the P term clipped to
 ±3 N m, position/velocity limits (|q| > 3.5π, |q̇| > 20 rad/s) that force a reset and shift the schedule, and the
 safety abort of ``run_experiment`` (|q| > 4π or |q̇| > 25 rad/s ends the trial).

@@ -1,7 +1,8 @@
 """Run RealAIGym-style controller objects (the official baselines) in the batched evaluation.
 
 A RealAIGym controller handles one state at a time through ``get_control_output_(x, t)`` (what GPTC-V2 calls, so
-the controller's own filter and compensation terms are bypassed, spec §2.5) or ``get_control_output(x, t)``, and
+the controller's own filter and compensation terms are bypassed, docs/realaigym.md#the-controller-interface) or
+``get_control_output(x, t)``, and
 it may keep internal state. :class:`RealAIGymController` keeps one instance per trial and calls it only while the
 trial is under the policy's control, as the official wrapper does.
 """

@@ -1,4 +1,5 @@
-"""The official reset wrapper (``GlobalPolicyTestingControllerV2``, spec §3.2) as a batched, stateful controller.
+"""The official reset wrapper (``GlobalPolicyTestingControllerV2``, docs/realaigym.md#random-resets) as a batched,
+stateful controller.
 
 Per call ``u = controller(x, t)`` and per trial, exactly as ``get_control_output_`` of GPTC-V2 at ``1e8544e``:
 

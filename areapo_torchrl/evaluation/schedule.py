@@ -1,6 +1,6 @@
 """Disturbance schedules: when each trial's resets start and which joint angles the reset PID drives towards.
 
-``GlobalPolicyTestingControllerV2.__init__`` (spec §3.2) draws, with numpy's legacy global RNG,
+``GlobalPolicyTestingControllerV2.__init__`` (docs/realaigym.md#random-resets) draws, with numpy's legacy global RNG,
 
     random_states = uniform(0, 2π, (10·n + 1, 4)) − π            # reset targets (q1*, q2*) ~ U[−π, π)²
     reset_times   = linspace(T/(n+1), T − T/(n+1), n) + 2·(rand(n) − 0.5)   # T = t_max: 3.75·k s ± 1 s for n = 15
@@ -169,6 +169,7 @@ class DisturbanceSchedule:
         return DisturbanceSchedule(self.times[index], self.targets[index], seeds)
 
     def trial(self, i: int) -> dict[str, list]:
-        """Trial ``i`` as JSON-able lists: ``reset_times`` [n] and the scheduled resets' ``reset_targets`` [n][2]."""
+        """Trial ``i`` as JSON-able lists: ``reset_times`` (``[n]``) and the scheduled resets' ``reset_targets``
+        (``[n][2]``)."""
         n = self.n_disturbances
         return {"reset_times": self.times[i].tolist(), "reset_targets": self.targets[i, :n].tolist()}

@@ -1,4 +1,4 @@
-"""The RealAI score of the ICRA 2025 protocol (spec §3.3–3.4, ``analysis/leaderboard.py``).
+"""The RealAI score of the ICRA 2025 protocol (docs/realaigym.md#score; RealAIGym's ``analysis/leaderboard.py``).
 
     up_i      ⇔ y_ee(x_i) = −l1 cos q1 − l2 cos(q1 + q2) > h·(l1 + l2)      (h = 0.9; no velocity condition)
     uptime    = Σ_i DT_i·up_i,  DT = diff(T, prepend=0)                     (the initial sample has DT = 0)

@@ -1,4 +1,4 @@
-"""Policy and critic networks and the SB3-compatible squashed Gaussian (spec §2)."""
+"""Policy and critic networks and the SB3-compatible squashed Gaussian (docs/algorithm.md#networks)."""
 
 from areapo_torchrl.modules.distributions import SquashedNormal
 from areapo_torchrl.modules.networks import (

@@ -1,4 +1,4 @@
-"""The tanh-squashed diagonal Gaussian with Stable-Baselines3 numerics (spec §2, §9 item 9).
+"""The tanh-squashed diagonal Gaussian with Stable-Baselines3 numerics (docs/algorithm.md#networks).
 
 u ~ N(μ, σ²), y = tanh(u) ∈ (−1, 1), a = c + h·y with c = (high + low)/2, h = (high − low)/2.
 The log-density of a stored action is always recomputed from the squashed value:

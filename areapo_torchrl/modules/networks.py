@@ -1,4 +1,5 @@
-"""The AR-EAPO networks (spec §2): a tanh-squashed Gaussian policy with a state-dependent std head and a
+"""The AR-EAPO networks (docs/algorithm.md#networks): a tanh-squashed Gaussian policy with a state-dependent std head
+and a
 two-head critic (reward bias V_r and entropy bias V_e on one trunk).
 
 Submodule names follow the released checkpoints (``actor.0/actor.2/actor.mean/actor.std`` and
@@ -72,7 +73,7 @@ def inverse_softplus(y: float) -> float:
 
 
 def make_trunk(in_features: int, hidden_sizes: Sequence[int], activation: str) -> nn.Sequential:
-    """``Linear, act, Linear, act, ...`` with orthogonal √2 init and zero biases (spec §2)."""
+    """``Linear, act, Linear, act, ...`` with orthogonal √2 init and zero biases (docs/algorithm.md#networks)."""
     act = _activation(activation)
     layers: list[nn.Module] = []
     for width in hidden_sizes:
@@ -82,7 +83,7 @@ def make_trunk(in_features: int, hidden_sizes: Sequence[int], activation: str) -
 
 
 class PolicyNetwork(nn.Module):
-    """Actor MLP with a mean head and a state-dependent std head (spec §2).
+    """Actor MLP with a mean head and a state-dependent std head (docs/algorithm.md#networks).
 
     h = trunk(o); μ = mean(h); σ = softplus(std(h)) with log σ clamped to [−20, 2].
     The squashed action is a = tanh(u), u ~ N(μ, σ²); the deterministic action is tanh(μ).
@@ -136,7 +137,8 @@ class PolicyNetwork(nn.Module):
 
 
 class CriticNetwork(nn.Module):
-    """Critic MLP with two linear heads on one trunk: V_r (``value``) and V_e (``entropy``) (spec §2).
+    """Critic MLP with two linear heads on one trunk: V_r (``value``) and V_e (``entropy``)
+    (docs/algorithm.md#networks).
 
     Init: trunk orthogonal √2, both heads orthogonal 1.0, zero biases.
     """

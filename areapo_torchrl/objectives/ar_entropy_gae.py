@@ -1,4 +1,4 @@
-"""``AREntropyGAE``: the AR-EAPO value estimator as a torchrl ``ValueEstimatorBase`` (spec §3, §10)."""
+"""``AREntropyGAE``: the AR-EAPO value estimator as a torchrl ``ValueEstimatorBase`` (docs/algorithm.md#estimator)."""
 
 from __future__ import annotations
 
@@ -42,7 +42,8 @@ def _require(tensordict: TensorDictBase, key: NestedKey, why: str) -> torch.Tens
 
 @register_value_estimator(REGISTRY_NAME)
 class AREntropyGAE(ValueEstimatorBase):
-    """Average-reward GAE of the task reward plus GAE of the entropy reward, with learned gains (spec §3).
+    """Average-reward GAE of the task reward plus GAE of the entropy reward, with learned gains
+    (docs/algorithm.md#estimator).
 
     For every collected batch ``[*B, T]`` (done cuts the λ-trace, terminated removes the bootstrap, a
     truncation bootstraps from the true final observation in ``("next", obs)``)::

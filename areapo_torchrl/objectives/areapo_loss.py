@@ -1,4 +1,4 @@
-"""``AREAPOLoss``: the AR-EAPO policy/critic loss as a torchrl ``LossModule`` (spec §4)."""
+"""``AREAPOLoss``: the AR-EAPO policy/critic loss as a torchrl ``LossModule`` (docs/algorithm.md#loss)."""
 
 from __future__ import annotations
 
@@ -53,7 +53,7 @@ def _mse(prediction: torch.Tensor, target: torch.Tensor, name: NestedKey) -> tor
 
 
 class AREAPOLoss(LossModule):
-    """Clipped PPO on the soft advantage Â_r + Â_e plus the two critic regressions (spec §4).
+    """Clipped PPO on the soft advantage Â_r + Â_e plus the two critic regressions (docs/algorithm.md#loss).
 
     Per minibatch, with Â = advantage (= Â_r + Â_e, τ already inside Â_e) from :class:`AREntropyGAE`::
 

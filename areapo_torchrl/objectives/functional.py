@@ -1,9 +1,10 @@
-"""Pure tensor functions of AR-EAPO (spec §3): the two GAEs and the gain update.
+"""Pure tensor functions of AR-EAPO (docs/algorithm.md#estimator): the two GAEs and the gain update.
 
 Shapes and done/terminated semantics are those of torchrl's ``generalized_advantage_estimate``: every tensor
 is ``[*B, T, *F]`` with the time dimension at ``time_dim``; ``done`` (terminated or truncated) cuts the
 λ-trace, ``terminated`` removes the bootstrap. A truncated step therefore bootstraps from V(s'_t), the value
-of the true final observation: SB3's reward-folding trick (spec §3 step 1) without touching the reward.
+of the true final observation: SB3's reward-folding trick (docs/algorithm.md#estimator, step 1) without touching the
+reward.
 """
 
 from __future__ import annotations
@@ -73,7 +74,8 @@ def check_gain_step_size(value: Scalar) -> float:
 
 
 def entropy_reward(log_prob: torch.Tensor, tau: Scalar) -> torch.Tensor:
-    """e_t = −τ·log π_old(a_t|s_t): the entropy reward of the sampled action (τ folded in, spec §1)."""
+    """e_t = −τ·log π_old(a_t|s_t): the entropy reward of the sampled action (τ folded in,
+    docs/algorithm.md#objective)."""
     return -check_temperature(tau) * log_prob
 
 
@@ -95,7 +97,7 @@ def ar_entropy_gae(
     entropy_gamma: Scalar = 1.0,
     time_dim: int = -2,
 ) -> ARAdvantages:
-    """Reward GAE and entropy GAE on gain-centred rewards (spec §3 steps 2–4).
+    """Reward GAE and entropy GAE on gain-centred rewards (docs/algorithm.md#estimator, steps 2–4).
 
     With m_t = 1 − done_t and k_t = 1 − terminated_t, for the reward stream (the entropy stream is the same
     with e, ρ_e, V_e, γ_e, λ_e)::
@@ -186,7 +188,8 @@ def _reverse_discounted_sum(delta: torch.Tensor, discount: torch.Tensor) -> torc
 
 
 def gain_step_size(trace: torch.Tensor, step_size: Scalar) -> tuple[torch.Tensor, torch.Tensor]:
-    """Bias-corrected constant step (Sutton & Barto §2.5): o ← o + η(1 − o), β = η / o. Returns (o, β).
+    """Bias-corrected constant step (Sutton & Barto, section 2.5; docs/algorithm.md#gain-update): o ← o + η(1 − o), β
+    = η / o. Returns (o, β).
 
     From o = 0 this gives β = 1, 0.5025, 0.3367, 0.2538, ... → η for η = 0.01.
     """
@@ -204,7 +207,7 @@ def update_gains(
     entropy_advantage: torch.Tensor,
     step_size: Scalar,
 ) -> GainUpdate:
-    """Gain update after the advantages of a batch are formed (spec §3 step 5, ``use_advantage=True``)::
+    """Gain update after the advantages of a batch are formed (docs/algorithm.md#gain-update)::
 
         o ← o + η(1 − o);  β = η / o;  ρ_r ← ρ_r + β·mean(Â_r);  ρ_e ← ρ_e + β·mean(Â_e)
 
@@ -226,7 +229,8 @@ class SurrogateLoss(NamedTuple):
 
 
 def normalize_advantage(advantage: torch.Tensor, eps: float = 1e-8) -> torch.Tensor:
-    """Â ← (Â − mean Â) / (std Â + eps) over all entries, unbiased std (spec §4, SB3's minibatch rule)."""
+    """Â ← (Â − mean Â) / (std Â + eps) over all entries, unbiased std (docs/algorithm.md#loss, SB3's minibatch
+    rule)."""
     if advantage.numel() < 2:
         raise ValueError(f"normalize_advantage needs at least 2 entries, got {advantage.numel()}")
     return (advantage - advantage.mean()) / (advantage.std() + eps)
@@ -239,7 +243,7 @@ LOG_RATIO_MAX = 20.0
 def clipped_surrogate_loss(
     log_prob: torch.Tensor, old_log_prob: torch.Tensor, advantage: torch.Tensor, clip_epsilon: Scalar
 ) -> SurrogateLoss:
-    """PPO's clipped surrogate (spec §4), all tensors of one shape::
+    """PPO's clipped surrogate (docs/algorithm.md#loss), all tensors of one shape::
 
         ratio = exp(log π_θ(a|s) − log π_old(a|s))
         L_clip = −mean(min(ratio·Â, clip(ratio, 1 − ε, 1 + ε)·Â))

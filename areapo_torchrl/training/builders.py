@@ -93,7 +93,8 @@ def worker_seed(seed: int, worker: int) -> int:
 
 def make_env(cfg: DictConfig, *, num_envs: int | None = None, seed: int | None = None) -> TransformedEnv:
     """The batched training env (``cfg.algo.num_envs`` envs unless ``num_envs``), seeded with ``cfg.seed``
-    unless ``seed``: base env + reset, truncation, reward and observation transforms (contracts §5)."""
+    unless ``seed``: base env + reset, truncation, reward and observation transforms
+    (docs/environment.md#make_training_env)."""
     return _make_env_from_kwargs(
         env_kwargs(cfg),
         num_envs=int(cfg.algo.num_envs if num_envs is None else num_envs),
@@ -117,7 +118,8 @@ def env_constructors(cfg: DictConfig) -> list[Callable[[], EnvBase]]:
 
 
 def make_actor_critic(cfg: DictConfig, env: EnvBase) -> tuple[ProbabilisticActor, TensorDictModule]:
-    """The squashed-Gaussian actor (``PolicyNetwork``) and two-head critic (``CriticNetwork``), spec §2."""
+    """The squashed-Gaussian actor (``PolicyNetwork``) and two-head critic (``CriticNetwork``),
+    docs/algorithm.md#networks."""
     obs_dim = int(env.observation_spec["observation"].shape[-1])
     action_spec = env.full_action_spec_unbatched["action"]
     algo = cfg.algo
@@ -143,7 +145,7 @@ def policy_network(actor: ProbabilisticActor) -> PolicyNetwork:
 
 
 def make_estimator(cfg: DictConfig, critic: TensorDictModule) -> AREntropyGAE:
-    """``AREntropyGAE`` (γ = 1, λ, λ_e, τ, η) over the shared-trunk two-head critic, spec §3.
+    """``AREntropyGAE`` (γ = 1, λ, λ_e, τ, η) over the shared-trunk two-head critic, docs/algorithm.md#estimator.
 
     ``shifted=True``: one critic forward over the batch's distinct observations (s_t for all t, s'_t only where
     done and at the last step) instead of over roots and nexts stacked; the same values, about half the rows.
@@ -165,7 +167,8 @@ def make_estimator(cfg: DictConfig, critic: TensorDictModule) -> AREntropyGAE:
 def make_loss(
     cfg: DictConfig, actor: ProbabilisticActor, critic: TensorDictModule, estimator: AREntropyGAE
 ) -> AREAPOLoss:
-    """``AREAPOLoss``: clipped surrogate (ε) + vf_coef·[MSE(V_r) + c2·MSE(V_e)] (− ent_coef·entropy), spec §4.
+    """``AREAPOLoss``: clipped surrogate (ε) + critic_coeff·[MSE(V_r) + entropy_critic_coeff·MSE(V_e)]
+    (− entropy_coeff·entropy), docs/algorithm.md#loss.
 
     ``estimator`` is attached as the loss's value estimator (so the loss reports its gains ρ_r, ρ_e); the
     recipe still runs it itself, once per batch, before the minibatches.
@@ -184,7 +187,8 @@ def make_loss(
 
 
 def make_optimizer(cfg: DictConfig, loss: AREAPOLoss) -> torch.optim.Adam:
-    """One Adam over actor + critic: lr ``algo.lr``, eps 1e-5, no weight decay (spec §2). A scheduled lr is
+    """One Adam over actor + critic: lr ``algo.lr``, eps 1e-5, no weight decay (docs/algorithm.md#networks). A
+    scheduled lr is
     built at its largest; the recipe sets the scheduled one before each batch (``training.scheduled_values``).
 
     The fused kernel does the same update as the default per-tensor loop, ~4× faster on CPU for these

@@ -26,7 +26,8 @@ def _positive(name: str, value: float, *, allow_zero: bool = False) -> float:
 
 class RunningObservationNorm(Transform):
     """``o ← clip((o − μ)/sqrt(σ² + ε), ±clip)`` with the cumulative mean μ and population variance σ² of
-    every observation the policy has seen (areapo.md §9.10; SB3 ``RunningMeanStd``: count starts at 1e-4,
+    every observation the policy has seen (docs/algorithm.md#observation-normalisation; SB3 ``RunningMeanStd``: count
+    starts at 1e-4,
     ε = 1e-8, clip = 10, float64 statistics, exact parallel update by
     :func:`~areapo_torchrl.transforms.functional.update_running_moments`).
 

@@ -1,7 +1,7 @@
 # AR-EAPO for the ICRA 2025 hardware stage (env=hardware2025; docs/hardware_stage.md): Table I (algo=icra2025) with
 # the two settings of the authors' hardware-stage checkpoints (data/policies/design_C.1/model_1.0/*/V3_AR_EAPO:
-# log_std_init 1.0, 84M frames acrobot / 58M pendubot). The shipped simulation policies' fine-tune steps (README
-# "Results": algo.tau 1.5 → 0.5 → 0.2 → 0.1, algo.lr 5e-4 → 1.5e-4 → 5e-5) apply on top, by init_from.
+# log_std_init 1.0, 84M frames acrobot / 58M pendubot). The shipped simulation policies' fine-tune steps (docs/results.md:
+# algo.tau 1.5 → 0.5 → 0.2 → 0.1, algo.lr 5e-4 → 1.5e-4 → 5e-5) apply on top, by init_from.
 defaults:
   - icra2025
   - _self_

@@ -1,28 +1,29 @@
-# AR-EAPO hyperparameters of the ICRA 2025 report: Table I of shared/spec/paper_icra2025_report.tex
-# (= the first table of shared/spec/areapo.md). "Table I" below means that table; §n are sections of areapo.md.
+# AR-EAPO hyperparameters of the ICRA 2025 report: Table I of the authors' report
+# (docs/algorithm.md#hyperparameters, with the other sources). "Table I" below means that table; #anchors are
+# sections of docs/algorithm.md.
 name: icra2025
 
-# --- average-reward entropy GAE (AREntropyGAE, §3)
+# --- average-reward entropy GAE (AREntropyGAE, #estimator)
 tau: 1.5                  # temperature τ of the entropy reward e = −τ log π (Table I; the checkpoints record 1.0)
                           #   tau and lr may follow a schedule over frames, e.g. {kind: cosine, start: 5e-4,
                           #   end: 5e-5} (constant | linear | cosine | steps: docs/training.md)
 lmbda: 0.8                # reward GAE λ (Table I)
 entropy_lmbda: 0.6        # entropy GAE λ_e (Table I); null = same as lmbda
-gain_step_size: 0.01      # gain step size η of the bias-corrected ρ update, once per batch (Table I, §3 step 5)
+gain_step_size: 0.01      # gain step size η of the bias-corrected ρ update, once per batch (Table I, #gain-update)
 
-# --- loss (AREAPOLoss, §4)
+# --- loss (AREAPOLoss, #loss)
 clip_epsilon: 0.05        # PPO clip range ε (Table I)
 vf_coef: 0.25             # value-loss coefficient: weight of MSE(V_r) (Table I)
 c2: 0.5                   # EAPO c2: weight of MSE(V_e) inside the value loss, so V_e gets vf_coef·c2 (Table I)
 normalize_advantage: true # per-minibatch normalisation of Â = Â_r + Â_e (Table I "adv. minibatch norm.")
-ent_coef: 0.0             # entropy-bonus weight: 0, entropy enters only through Â_e (§4, every source)
+ent_coef: 0.0             # entropy-bonus weight: 0, entropy enters only through Â_e (#loss, every source)
 
-# --- optimiser (§2, §4)
+# --- optimiser (#networks, #loss)
 lr: 5.0e-4                # Adam learning rate, constant (Table I); or a schedule (docs/training.md)
-adam_eps: 1.0e-5          # SB3's PPO default (§2; the released optimiser states)
+adam_eps: 1.0e-5          # SB3's PPO default (#networks; the released optimiser states)
 max_grad_norm: 10.0       # global grad-norm clip over actor + critic (Table I)
 
-# --- networks (§2; report text "policy [256, 256], value [512, 512], ReLU")
+# --- networks (#networks; report text "policy [256, 256], value [512, 512], ReLU")
 policy_hidden_sizes: [256, 256]
 critic_hidden_sizes: [512, 512]
 activation: relu

@@ -11,7 +11,7 @@ passive_torque_limit: ${robot.hardware.passive_torque_limit}   # 0.5 N m: torque
 substeps: 5               # RK4 at dt/5 = 0.002 s, the evaluation plant's step: one RK4 step of 0.01 s is unstable on the
                           #   Coulomb-friction term cf·arctan(100 q̇) near q̇ = 0 (slow motion never stops; docs/hardware_stage.md)
 max_velocity: ${robot.hardware.max_velocity}                   # velocity scaling 20 (acrobot) / 25 (pendubot) rad/s
-p_trunc: 0.01             # mean episode 100 steps: the shipped policies' fine-tune value (README "Results", step 5)
+p_trunc: 0.01             # mean episode 100 steps: the shipped policies' fine-tune value (docs/results.md, step 5)
 velocity_limit:           # the protocol forces a reset above 20 rad/s (and aborts the run above 25)
   limit: 20.0
   terminate: true

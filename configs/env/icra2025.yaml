@@ -1,10 +1,10 @@
-# ICRA 2025 training MDP (Table I and the text of shared/spec/paper_icra2025_report.tex; §7.2 of areapo.md).
+# ICRA 2025 training MDP (Table I and the text of the authors' ICRA 2025 report; docs/algorithm.md#training-mdp).
 name: icra2025
 plant: null               # plant preset; null = the robot's (robot.plant: the simulation plant model 1.1)
 dt: 0.01                  # training step [s]: the report does not give it; the published 2024 code trains at 0.01
-integrator: rk4           # as the 2024 code (§7.1)
+integrator: rk4           # as the 2024 code (docs/algorithm.md#training-mdp)
 substeps: 1               # integration steps of dt/substeps per env step, under the step's torque
-reset_mean: [0.0, 0.0, 0.0, 0.0]   # s0 = hanging down, at rest (§9 item 3)
+reset_mean: [0.0, 0.0, 0.0, 0.0]   # s0 = hanging down, at rest (docs/algorithm.md#where-the-sources-disagree, 3)
 reset_std: 6.0            # s0' ~ N(s0, σ²), σ = 6.0 (report text). Table I says "variance 4.0" (σ = 2):
                           #   env=icra2025_var4 or env.reset_std=2.0. A list of 4 floats gives a σ per state dim
 p_trunc: 0.005            # per-step random truncation probability (Table I; mean episode 200 steps)
@@ -39,6 +39,6 @@ observation_noise:        # the policy sees state + N(0, σ²) (ObservationNoise
   velocity_std: 0.0       # σ_q̇ [rad/s]
 action_delay: 0           # k: each episode's actions act d ~ U{0..k} control steps late (ActionDelay); 0 = off
 max_velocity: 30.0        # velocity normalisation v_max [rad/s]: the v3 (ICRA 2025) controllers use 30
-normalize_observations: true   # running mean/var normalisation of the observation (SB3 VecNormalize, §9 item 10)
+normalize_observations: true   # running mean/var normalisation of the observation (SB3 VecNormalize; docs/algorithm.md#observation-normalisation)
 obs_norm_eps: 1.0e-8      # VecNormalize epsilon
 obs_norm_clip: 10.0       # VecNormalize clip

@@ -1,4 +1,4 @@
-# IROS 2024 (AR-EAPO v2) training MDP: the published environment.py (§7.1 of shared/spec/areapo.md).
+# IROS 2024 (AR-EAPO v2) training MDP: the published environment.py (docs/algorithm.md#training-mdp).
 defaults:
   - icra2025
   - _self_

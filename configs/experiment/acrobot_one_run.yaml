@@ -1,6 +1,6 @@
 # @package _global_
 # The acrobot recipe of the shipped pretrained:acrobot in ONE run from scratch, 40M frames: the hand-driven chain of
-# fine-tunes (README "Results": 56M frames over 8 runs) as schedules over frames, in the chain's order, each switch
+# fine-tunes (docs/results.md: 56M frames over 8 runs) as schedules over frames, in the chain's order, each switch
 # earlier than the chain made it (the chain's frame in brackets). docs/training.md.
 #   python recipes/train.py +experiment=acrobot_one_run seed=0 device.num_threads=1 hydra.run.dir=<dir>
 defaults:

@@ -1,8 +1,8 @@
 # @package _global_
 # The pendubot recipe of the shipped pretrained:pendubot in ONE run from scratch, 40M frames: the hand-driven chain of
-# fine-tunes (README "Results": 54M frames over 7 runs) as schedules over frames, in the chain's order, each switch
+# fine-tunes (docs/results.md: 54M frames over 7 runs) as schedules over frames, in the chain's order, each switch
 # earlier than the chain made it (the chain's frame in brackets), and the lr 5e-5 of the chain's last branch
-# (README "Ablations": every evaluation above 0.80). docs/training.md.
+# (docs/results.md#ablations: every evaluation above 0.80). docs/training.md.
 #   python recipes/train.py +experiment=pendubot_one_run seed=0 device.num_threads=1 hydra.run.dir=<dir>
 defaults:
   - override /robot: pendubot
