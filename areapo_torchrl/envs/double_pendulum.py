@@ -246,6 +246,19 @@ class DoublePendulumEnv(EnvBase):
 
     ``reset(td, set_state=True)`` starts from ``td["state"]`` instead of ``initial_state`` (a reset
     transform such as :class:`~areapo_torchrl.transforms.GaussianReset` still overrides it).
+
+    Example:
+        >>> import torch
+        >>> from areapo_torchrl.envs import DoublePendulumEnv
+        >>> env = DoublePendulumEnv("acrobot", batch_size=[2])  # elbow actuated, dt 0.002 s
+        >>> td = env.reset()  # hanging at rest
+        >>> td["state"]
+        tensor([[0., 0., 0., 0.],
+                [0., 0., 0., 0.]])
+        >>> td["action"] = torch.ones(2, 1)  # normalised action: full torque
+        >>> env.step(td)["next", "applied_torque"]  # 6 N m on the elbow, none on the shoulder
+        tensor([[0., 6.],
+                [0., 6.]])
     """
 
     batch_locked = True

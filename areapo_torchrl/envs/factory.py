@@ -93,6 +93,17 @@ def make_training_env(
     optional ``"preset"`` entry whose ranges the others replace); see :class:`PlantRandomization`.
     Keys: ``"observation"`` (policy input), ``"state"`` (raw), ``"action"`` ∈ [−1, 1], ``"reward"``,
     ``"done"``, ``"terminated"``, ``"truncated"``, ``"is_init"`` (+ ``"step_count"`` with a step limit).
+
+    Example:
+        >>> from areapo_torchrl.envs import make_training_env, observation_normalizer
+        >>> env = make_training_env("pendubot", num_envs=8, seed=0)  # the ICRA 2025 MDP, dt 0.01 s
+        >>> rollout = env.rollout(5, break_when_any_done=False)  # random actions
+        >>> rollout["observation"].shape  # encoded angles and velocities, running-normalised
+        torch.Size([8, 5, 4])
+        >>> bool((rollout["next", "reward"] <= 0).all())  # r = −α[eᵀQe + Rτ²]
+        True
+        >>> type(observation_normalizer(env)).__name__
+        'RunningObservationNorm'
     """
     if isinstance(num_envs, bool) or not isinstance(num_envs, (int, Sequence, torch.Size)):
         raise TypeError(f"num_envs must be an int or a batch shape, got {num_envs!r}")

@@ -151,6 +151,12 @@ class PolicyController(nn.Module):
         obs_norm: ``None`` or ``{"mean", "var", "eps", "clip"[, "count"]}`` running-statistics normalisation.
 
     Attributes: ``torque_limits`` (float64 [2] buffer), ``max_torque`` (their maximum), ``action_dim`` (1 or 2).
+
+    Example:
+        >>> from areapo_torchrl.evaluation import load_controller
+        >>> controller = load_controller("pretrained:pendubot", "pendubot")  # a PolicyController
+        >>> controller.torque_limits  # one-output network: the shoulder only
+        tensor([6., 0.], dtype=torch.float64)
     """
 
     def __init__(
@@ -380,6 +386,15 @@ def load_controller(
     ``"pretrained:<robot>"`` (``areapo_torchrl/pretrained/<robot>.pt``); a path to released weights (``*.npz``,
     v2/v3 and the hardware-stage v3hw); a path to a checkpoint holding a policy bundle under key ``"policy"``; or a
     policy bundle dict. A file that is neither gives a ValueError naming it and the allowed kinds.
+
+    Example:
+        >>> import torch
+        >>> from areapo_torchrl.evaluation import load_controller
+        >>> controller = load_controller("pretrained:pendubot", "pendubot")  # or "zero", "lqr", a *.npz or a checkpoint
+        >>> with torch.no_grad():
+        ...     torque = controller(torch.zeros(3, 4, dtype=torch.float64))  # states [N, 4] → torques [N, 2]
+        >>> torque.shape, bool((torque[:, 1] == 0).all())  # the elbow is passive
+        (torch.Size([3, 2]), True)
     """
     check_robot(robot)
     if isinstance(spec, Mapping):

@@ -91,6 +91,14 @@ class DisturbanceSchedule:
         """The official GPTC-V2 draw for each seed (``np.random.RandomState(seed)``; the global RNG is untouched).
 
         ``t_final`` overrides the protocol's ``t_max`` that spaces the resets (default: the protocol's 60 s).
+
+        Example:
+            >>> from areapo_torchrl.evaluation import DisturbanceSchedule
+            >>> schedule = DisturbanceSchedule.official([0], "sim_2025")  # np.random.seed(0), then the wrapper
+            >>> schedule.times.shape  # 15 resets per trial
+            torch.Size([1, 15])
+            >>> [round(t, 3) for t in schedule.times[0, :3].tolist()]  # the official evaluator's first reset times
+            [3.964, 7.455, 10.818]
         """
         protocol = get_protocol(protocol)
         seeds = check_seeds(seeds)

@@ -190,6 +190,17 @@ def make_actor(
     ``log_prob="sb3"`` uses :class:`SquashedNormal` (SB3 numerics, ε = 1e−6 Jacobian term, as the authors);
     ``"torchrl"`` uses torchrl's ``TanhNormal``. Default interaction: RANDOM (sample); evaluate under
     ``set_exploration_type(ExplorationType.DETERMINISTIC)`` to get tanh(μ).
+
+    Example:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from areapo_torchrl.modules import make_actor
+        >>> actor = make_actor(4, hidden_sizes=(16, 16))  # SB3 log-prob, actions in [−1, 1]
+        >>> td = actor(TensorDict(observation=torch.zeros(3, 4), batch_size=[3]))
+        >>> sorted(td.keys())
+        ['action', 'action_log_prob', 'loc', 'observation', 'scale']
+        >>> bool(td["action"].abs().max() <= 1)
+        True
     """
     if log_prob not in LOG_PROB_MODES:
         raise ValueError(f"log_prob must be one of {LOG_PROB_MODES}, got {log_prob!r}")
@@ -232,6 +243,14 @@ def make_critic(
     """A ``TensorDictModule`` around a :class:`CriticNetwork` (built here when ``critic`` is an obs_dim).
 
     Reads ``observation``; writes ``state_value`` (V_r) and ``entropy_value`` (V_e).
+
+    Example:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from areapo_torchrl.modules import make_critic
+        >>> critic = make_critic(4, hidden_sizes=(16, 16))  # one trunk, two heads: V_r and V_e
+        >>> sorted(critic(TensorDict(observation=torch.zeros(3, 4), batch_size=[3])).keys())
+        ['entropy_value', 'observation', 'state_value']
     """
     net = critic if isinstance(critic, CriticNetwork) else CriticNetwork(critic, hidden_sizes, activation)
     return TensorDictModule(net, in_keys=[observation_key], out_keys=["state_value", "entropy_value"])

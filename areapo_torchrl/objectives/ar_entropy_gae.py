@@ -99,6 +99,26 @@ class AREntropyGAE(ValueEstimatorBase):
     ``entropy_advantage``, the four values and ``("next", "entropy_reward")``; with the entropy stream off only
     ``advantage``, ``value_target``, ``reward_advantage`` and the reward values. Keys are changed with
     :meth:`set_keys` (names of :class:`AREntropyGAE._AcceptedKeys`).
+
+    Example:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from areapo_torchrl.modules import make_critic
+        >>> from areapo_torchrl.objectives import AREntropyGAE
+        >>> _ = torch.manual_seed(0)
+        >>> critic = make_critic(4, hidden_sizes=(16, 16))  # writes state_value and entropy_value
+        >>> estimator = AREntropyGAE(value_network=critic, tau=1.5)
+        >>> no = torch.zeros(2, 5, 1, dtype=torch.bool)
+        >>> batch = TensorDict(  # 2 envs × 5 steps
+        ...     observation=torch.randn(2, 5, 4), action_log_prob=torch.randn(2, 5),
+        ...     next=TensorDict(observation=torch.randn(2, 5, 4), reward=-torch.rand(2, 5, 1), done=no, terminated=no,
+        ...                     batch_size=[2, 5]),
+        ...     batch_size=[2, 5])
+        >>> _ = estimator(batch, update_gain=True)  # advantages with the gains ρ = 0, then one gain step
+        >>> batch["advantage"].shape  # Â_r + Â_e
+        torch.Size([2, 5, 1])
+        >>> bool(torch.isclose(estimator.reward_gain, batch["reward_advantage"].mean()))  # first step: β = 1
+        True
     """
 
     @dataclass

@@ -83,6 +83,24 @@ class AREAPOLoss(LossModule):
     When the minibatch has no ``advantage`` the value estimator runs on it (it must then keep its time dim);
     the gains are never updated from inside the loss. The default estimator is an :class:`AREntropyGAE` on
     the loss's critics; :meth:`make_value_estimator` configures it.
+
+    Example:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from areapo_torchrl.modules import make_actor, make_critic
+        >>> from areapo_torchrl.objectives import AREAPOLoss
+        >>> actor, critic = make_actor(4, hidden_sizes=(16, 16)), make_critic(4, hidden_sizes=(16, 16))
+        >>> loss = AREAPOLoss(actor, critic)  # its value estimator: AREntropyGAE on the same critic
+        >>> with torch.no_grad():
+        ...     batch = actor(TensorDict(observation=torch.randn(2, 5, 4), batch_size=[2, 5]))  # action, its log-prob
+        >>> no = torch.zeros(2, 5, 1, dtype=torch.bool)
+        >>> batch["next"] = TensorDict(observation=torch.randn(2, 5, 4), reward=-torch.rand(2, 5, 1), done=no,
+        ...                            terminated=no, batch_size=[2, 5])
+        >>> _ = loss.value_estimator(batch, update_gain=True)
+        >>> out = loss(batch.reshape(-1))  # one minibatch
+        >>> sorted(key for key in out.keys() if key.startswith("loss_"))
+        ['loss_critic', 'loss_entropy_critic', 'loss_objective']
+        >>> sum(value for key, value in out.items() if key.startswith("loss_")).backward()
     """
 
     @dataclass

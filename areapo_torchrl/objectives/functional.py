@@ -192,6 +192,16 @@ def gain_step_size(trace: torch.Tensor, step_size: Scalar) -> tuple[torch.Tensor
     = η / o. Returns (o, β).
 
     From o = 0 this gives β = 1, 0.5025, 0.3367, 0.2538, ... → η for η = 0.01.
+
+    Example:
+        >>> import torch
+        >>> from areapo_torchrl.objectives.functional import gain_step_size
+        >>> trace, betas = torch.tensor(0.0), []
+        >>> for _ in range(3):
+        ...     trace, beta = gain_step_size(trace, 0.01)
+        ...     betas.append(round(float(beta), 4))
+        >>> betas
+        [1.0, 0.5025, 0.3367]
     """
     step_size = check_gain_step_size(step_size)
     trace = trace + step_size * (1 - trace)

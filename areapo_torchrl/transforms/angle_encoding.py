@@ -25,6 +25,15 @@ class AngleEncoding(Transform):
 
     The input key is read, never overwritten (the stateless env reads ``"state"`` back). At a partial reset only
     the reset rows are encoded (torchrl keeps only those rows of the reset data).
+
+    Example:
+        >>> from torchrl.envs import TransformedEnv
+        >>> from areapo_torchrl.envs import DoublePendulumEnv
+        >>> from areapo_torchrl.transforms import AngleEncoding
+        >>> TransformedEnv(DoublePendulumEnv("acrobot"), AngleEncoding()).reset()["observation"]  # (q mod 2π − π)/π, q̇
+        tensor([-1., -1.,  0.,  0.])
+        >>> TransformedEnv(DoublePendulumEnv("acrobot"), AngleEncoding("trig")).reset()["observation"]
+        tensor([1., 0., 1., 0., 0., 0.])
     """
 
     def __init__(self, encoding: str = "realaigym", in_key: NestedKey = "state", out_key: NestedKey = "observation"):

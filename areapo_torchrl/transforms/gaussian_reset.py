@@ -47,6 +47,17 @@ class GaussianReset(RandomTransformMixin, Transform):
     Must precede the observation transforms in a ``Compose`` so they see the new state. Partial resets
     draw for the whole batch and keep the rows flagged by ``"_reset"`` (torchrl merges them).
     Only for the stateless :class:`~areapo_torchrl.envs.DoublePendulumEnv` (whose state is in the tensordict).
+
+    Example:
+        >>> from torchrl.envs import TransformedEnv
+        >>> from areapo_torchrl.envs import DoublePendulumEnv
+        >>> from areapo_torchrl.transforms import GaussianReset
+        >>> reset = GaussianReset(std=6.0, seed=0)  # the ICRA 2025 report's σ = 6 around hanging at rest
+        >>> env = TransformedEnv(DoublePendulumEnv("acrobot", batch_size=[4]), reset)
+        >>> env.reset()["state"].shape
+        torch.Size([4, 4])
+        >>> GaussianReset.from_preset("iros2024").std  # the 2024 code's tiny reset noise
+        tensor([0.0100, 0.0100, 0.0100, 0.0100], dtype=torch.float64)
     """
 
     def __init__(

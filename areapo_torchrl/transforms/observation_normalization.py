@@ -26,9 +26,8 @@ def _positive(name: str, value: float, *, allow_zero: bool = False) -> float:
 
 class RunningObservationNorm(Transform):
     """``o ← clip((o − μ)/sqrt(σ² + ε), ±clip)`` with the cumulative mean μ and population variance σ² of
-    every observation the policy has seen (docs/algorithm.md#observation-normalisation; SB3 ``RunningMeanStd``: count
-    starts at 1e-4,
-    ε = 1e-8, clip = 10, float64 statistics, exact parallel update by
+    every observation the policy has seen (docs/algorithm.md#observation-normalisation; SB3 ``RunningMeanStd``:
+    count starts at 1e-4, ε = 1e-8, clip = 10, float64 statistics, exact parallel update by
     :func:`~areapo_torchrl.transforms.functional.update_running_moments`).
 
     What updates the statistics (unless :attr:`frozen`): at a step, the new observations of the envs that are
@@ -43,6 +42,22 @@ class RunningObservationNorm(Transform):
 
     State (``state_dict``): buffers ``mean`` [D], ``var`` [D], ``count``, ``eps``, ``clip`` (float64).
     :meth:`freeze` for evaluation, :meth:`export_statistics` / :meth:`load_statistics` for the policy bundle.
+
+    Example:
+        >>> from torchrl.envs import Compose, TransformedEnv
+        >>> from areapo_torchrl.envs import DoublePendulumEnv
+        >>> from areapo_torchrl.transforms import AngleEncoding, GaussianReset, VelocityNormalization
+        >>> from areapo_torchrl.transforms import RunningObservationNorm
+        >>> norm = RunningObservationNorm(dim=4)
+        >>> base = DoublePendulumEnv("acrobot", batch_size=[8])
+        >>> env = TransformedEnv(base, Compose(GaussianReset(seed=0), AngleEncoding(), VelocityNormalization(), norm))
+        >>> rollout = env.rollout(10, break_when_any_done=False)
+        >>> float(norm.count)  # 1e-4 + 8 reset observations + 8 × 10 step observations
+        88.0001
+        >>> sorted(norm.export_statistics())  # what a policy bundle stores
+        ['clip', 'count', 'eps', 'mean', 'var']
+        >>> norm.freeze()  # evaluation: the statistics stop moving
+        RunningObservationNorm(dim=4, key='observation', count=88.0001, eps=1e-08, clip=10, frozen=True)
     """
 
     def __init__(

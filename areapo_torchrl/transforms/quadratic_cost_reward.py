@@ -32,6 +32,17 @@ class QuadraticCostReward(Transform):
     ``("next", "applied_torque")`` τ_t, the clipped joint torque that drove the step (the passive joint's is
     0, so |τ|² is the actuated joint's u²). Defaults (ICRA 2025): α = 0.001, Q = diag(100, 100, 4, 2), R = 0,
     g = (π, 0, 0, 0); IROS 2024: Q = diag(50, 50, 4, 2), R = 1 (:meth:`from_preset`). Overwrites ``"reward"``.
+
+    Example:
+        >>> import torch
+        >>> from torchrl.envs import TransformedEnv
+        >>> from areapo_torchrl.envs import DoublePendulumEnv
+        >>> from areapo_torchrl.transforms import QuadraticCostReward
+        >>> env = TransformedEnv(DoublePendulumEnv("acrobot"), QuadraticCostReward())  # α 0.001, Q diag(100, 100, 4, 2)
+        >>> td = env.reset()
+        >>> td["action"] = torch.zeros(1)
+        >>> round(float(env.step(td)["next", "reward"]), 4)  # hanging at rest: −0.001 · 100 · π²
+        -0.987
     """
 
     def __init__(

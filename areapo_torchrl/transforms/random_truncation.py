@@ -31,6 +31,15 @@ class BernoulliTruncation(RandomTransformMixin, Transform):
         p: probability in [0, 1).
         seed / generator: the transform's own random stream; without either it draws from its base env's
             ``generator`` (reseeded by ``env.set_seed``), else from torch's global RNG.
+
+    Example:
+        >>> from torchrl.envs import TransformedEnv
+        >>> from areapo_torchrl.envs import DoublePendulumEnv
+        >>> from areapo_torchrl.transforms import BernoulliTruncation
+        >>> env = TransformedEnv(DoublePendulumEnv("pendubot", batch_size=[2]), BernoulliTruncation(p=0.5, seed=0))
+        >>> env.rollout(3, break_when_any_done=False)["next", "truncated"].squeeze(-1)  # each step with probability p
+        tensor([[ True,  True,  True],
+                [False,  True, False]])
     """
 
     def __init__(

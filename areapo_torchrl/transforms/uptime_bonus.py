@@ -22,6 +22,18 @@ class UptimeBonus(Transform):
     ``("next", "state")``. ``h = 0.9`` is the RealAI score's goal height (0.45 m for design C.1), so the bonus
     pays exactly for the uptime that the ICRA 2025 score counts. ``link_lengths`` are the plant's ``l``
     (``PlantParams.l``); ``bonus`` b ≥ 0; ``height`` h ∈ (−1, 1).
+
+    Example:
+        >>> import math, torch
+        >>> from torchrl.envs import TransformedEnv
+        >>> from areapo_torchrl.envs import DoublePendulumEnv
+        >>> from areapo_torchrl.transforms import UptimeBonus
+        >>> upright = DoublePendulumEnv("acrobot", initial_state=(math.pi, 0.0, 0.0, 0.0))
+        >>> env = TransformedEnv(upright, UptimeBonus(link_lengths=(0.2, 0.3), bonus=1.0))
+        >>> td = env.reset()
+        >>> td["action"] = torch.zeros(1)
+        >>> env.step(td)["next", "reward"]  # the end effector is above 0.9 · (l1 + l2)
+        tensor([1.])
     """
 
     def __init__(

@@ -23,6 +23,15 @@ class VelocityNormalization(Transform):
     """``o[..., −2:] ← clip(o[..., −2:], ±v_max)/v_max`` in place on ``"observation"`` (the raw q̇ written by
     :class:`AngleEncoding`). Only the observation is clipped; the state stays raw.
     v_max = 30 for the v3 policies (:data:`MAX_VELOCITY_V3`), 20 for v2 (:data:`MAX_VELOCITY_V2`).
+
+    Example:
+        >>> from torchrl.envs import Compose, TransformedEnv
+        >>> from areapo_torchrl.envs import DoublePendulumEnv
+        >>> from areapo_torchrl.transforms import AngleEncoding, VelocityNormalization
+        >>> base = DoublePendulumEnv("acrobot", initial_state=(0.0, 0.0, 15.0, -60.0))
+        >>> env = TransformedEnv(base, Compose(AngleEncoding(), VelocityNormalization(max_velocity=30.0)))
+        >>> env.reset()["observation"]  # q̇ / 30, clipped to ±1
+        tensor([-1.0000, -1.0000,  0.5000, -1.0000])
     """
 
     def __init__(self, max_velocity: float = MAX_VELOCITY_V3, key: NestedKey = "observation"):
