@@ -1,4 +1,4 @@
-"""``AREAPOLoss`` against a hand restatement of spec §4, gradients, estimator wiring and bad input."""
+"""``AREAPOLoss`` against a hand restatement of docs/algorithm.md#loss, gradients, estimator wiring and bad input."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Networks (spec §2; the submodule names the released weights map onto) and the SB3-compatible squashed Gaussian."""
+"""Networks (docs/algorithm.md#networks; the submodule names the released weights map onto) and the SB3-compatible
+squashed Gaussian."""
 
 from __future__ import annotations
 
@@ -26,7 +27,7 @@ F32_EPS = float(np.finfo(np.float32).eps)
 
 
 def sb3_squashed_log_prob(action: np.ndarray, loc: np.ndarray, scale: np.ndarray) -> np.ndarray:
-    """SB3 SquashedDiagGaussianDistribution.log_prob(actions), restated from spec §2 (float64 numpy)."""
+    """SB3 SquashedDiagGaussianDistribution.log_prob(actions), from docs/algorithm.md#networks (float64 numpy)."""
     u = np.arctanh(np.clip(action, -1.0 + F32_EPS, 1.0 - F32_EPS))
     normal = -((u - loc) ** 2) / (2 * scale**2) - np.log(scale) - 0.5 * math.log(2 * math.pi)
     return normal.sum(-1) - np.log(1 - action**2 + 1e-6).sum(-1)
