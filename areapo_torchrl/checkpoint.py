@@ -43,8 +43,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS as ROBOTS
-from areapo_torchrl.robots import actuated_joint
+from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS, actuated_joint
 
 CHECKPOINT_FORMAT_VERSION = 1
 POLICY_BUNDLE_FORMAT_VERSION = 1
@@ -88,6 +87,7 @@ __all__ = [
     "CHECKPOINT_KEYS",
     "POLICY_BUNDLE_FORMAT_VERSION",
     "PRETRAINED_KIND",
+    "RENAMED_CONFIG_KEYS",
     "CheckpointError",
     "atomic_torch_save",
     "bundle_torque_limits",
@@ -95,10 +95,20 @@ __all__ = [
     "export_policy",
     "load_checkpoint",
     "make_policy_bundle",
+    "migrate_config",
     "restore_global_rng_state",
     "save_checkpoint",
     "validate_policy_bundle",
 ]
+
+#: Training-config keys renamed since checkpoints were first written (old dotted name → new dotted name).
+#: :func:`load_checkpoint` and :func:`export_policy` apply it to a checkpoint's config (:func:`migrate_config`), so
+#: ``resume=`` / ``init_from=`` of an older checkpoint compare and read it under today's names.
+RENAMED_CONFIG_KEYS: dict[str, str] = {
+    "algo.vf_coef": "algo.critic_coeff",  # torchrl's loss argument names (ClipPPOLoss, AREAPOLoss)
+    "algo.c2": "algo.entropy_critic_coeff",
+    "algo.ent_coef": "algo.entropy_coeff",
+}
 
 
 class CheckpointError(ValueError):
@@ -127,8 +137,8 @@ def make_policy_bundle(
     if max_torque is None and torque_limits is None:
         raise CheckpointError("a policy bundle needs max_torque or torque_limits")
     if torque_limits is None:
-        if robot not in ROBOTS:
-            raise CheckpointError(f"robot must be one of {ROBOTS}, got {robot!r}")
+        if robot not in AI_OLYMPICS_ROBOTS:
+            raise CheckpointError(f"robot must be one of {AI_OLYMPICS_ROBOTS}, got {robot!r}")
         torque_limits = [0.0, 0.0]
         torque_limits[actuated_joint(robot)] = float(max_torque)
     limits = [float(x) for x in torque_limits]
@@ -171,8 +181,8 @@ def validate_policy_bundle(bundle: Any, source: str = "policy bundle") -> dict[s
             f"{source}: policy bundle format_version {bundle['format_version']!r} is not supported "
             f"(this version of areapo_torchrl reads format_version {POLICY_BUNDLE_FORMAT_VERSION})"
         )
-    if bundle["robot"] not in ROBOTS:
-        raise CheckpointError(f"{source}: robot must be one of {ROBOTS}, got {bundle['robot']!r}")
+    if bundle["robot"] not in AI_OLYMPICS_ROBOTS:
+        raise CheckpointError(f"{source}: robot must be one of {AI_OLYMPICS_ROBOTS}, got {bundle['robot']!r}")
     if not isinstance(bundle["network"], Mapping) or not isinstance(bundle["state_dict"], Mapping):
         raise CheckpointError(f"{source}: 'network' and 'state_dict' must be dicts")
     if bundle["obs_norm"] is not None:
@@ -228,6 +238,41 @@ def bundle_torque_limits(bundle: Mapping[str, Any], source: str = "policy bundle
             f"{limits} give joint {2 - joint} a torque; use a two-output network or set that limit to 0"
         )
     return limits[0], limits[1]
+
+
+def migrate_config(config: Mapping[str, Any]) -> dict[str, Any]:
+    """A copy of a checkpoint's (nested, plain) config with the keys of :data:`RENAMED_CONFIG_KEYS` under their new
+    names; a config already under the new names comes back equal. Raises :class:`CheckpointError` for a config
+    that holds a quantity under both its old and its new name with different values."""
+    migrated = _deep_copy_mapping(config)
+    for old, new in RENAMED_CONFIG_KEYS.items():
+        *old_parents, old_leaf = old.split(".")
+        old_parent = _walk(migrated, old_parents)
+        if old_parent is None or old_leaf not in old_parent:
+            continue
+        value = old_parent.pop(old_leaf)
+        *new_parents, new_leaf = new.split(".")
+        new_parent = migrated
+        for name in new_parents:
+            new_parent = new_parent.setdefault(name, {})
+        if new_leaf in new_parent and new_parent[new_leaf] != value:
+            raise CheckpointError(
+                f"the checkpoint's config holds {old}={value!r} and its new name {new}={new_parent[new_leaf]!r}"
+            )
+        new_parent[new_leaf] = value
+    return migrated
+
+
+def _deep_copy_mapping(config: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: _deep_copy_mapping(v) if isinstance(v, Mapping) else v for k, v in config.items()}
+
+
+def _walk(config: dict[str, Any], names: Sequence[str]) -> dict[str, Any] | None:
+    for name in names:
+        config = config.get(name)
+        if not isinstance(config, dict):
+            return None
+    return config
 
 
 # --------------------------------------------------------------------------------------------- RNG states
@@ -328,8 +373,9 @@ def save_checkpoint(state: Mapping[str, Any], path: str | os.PathLike) -> Path:
 def load_checkpoint(path: str | os.PathLike, *, map_location: str | torch.device = "cpu") -> dict[str, Any]:
     """Loads and validates a training checkpoint written by :func:`save_checkpoint`.
 
-    Raises ``FileNotFoundError`` for a missing file and :class:`CheckpointError` (a ``ValueError``) naming the
-    path for a file that is not a torch checkpoint or is truncated, lacks keys, or has another format_version.
+    Its ``"config"`` comes under today's key names (:func:`migrate_config`). Raises ``FileNotFoundError`` for a
+    missing file and :class:`CheckpointError` (a ``ValueError``) naming the path for a file that is not a torch
+    checkpoint or is truncated, lacks keys, or has another format_version.
     """
     path = Path(path)
     if not path.is_file():
@@ -354,7 +400,10 @@ def load_checkpoint(path: str | os.PathLike, *, map_location: str | torch.device
     if missing:
         raise CheckpointError(f"{path}: checkpoint is missing keys {missing}")
     validate_policy_bundle(state["policy"], source=str(path))
-    return dict(state)
+    state = dict(state)
+    if isinstance(state["config"], Mapping):
+        state["config"] = migrate_config(state["config"])
+    return state
 
 
 def export_policy(
@@ -378,6 +427,8 @@ def export_policy(
     if robot is not None and bundle["robot"] != robot:
         raise CheckpointError(f"{source} holds a {bundle['robot']} policy, not a {robot} one")
     training = {key: state.get(key) for key in PRETRAINED_TRAINING_KEYS}
+    if isinstance(training["config"], Mapping):
+        training["config"] = migrate_config(training["config"])
     shipped = {
         "format_version": POLICY_BUNDLE_FORMAT_VERSION,
         "kind": PRETRAINED_KIND,

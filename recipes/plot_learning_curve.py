@@ -16,8 +16,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from areapo_torchrl.evaluation.evaluation_log import EVALUATIONS_CSV, read_evaluation_log
 from areapo_torchrl.evaluation.plots import plot_learning_curve
-from areapo_torchrl.training.evaluation_log import EVALUATIONS_CSV, read_evaluation_log
 
 
 def parse_reference(text: str) -> tuple[str, float]:

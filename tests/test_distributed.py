@@ -18,10 +18,11 @@ import numpy as np
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
-from test_train import CONFIG_DIR, PROJECT_ROOT, TINY, compose_config, recipe  # noqa: F401 (recipe: a fixture)
+from test_train import CONFIG_DIR, PROJECT_ROOT, TINY, compose_config
 
 from areapo_torchrl.checkpoint import load_checkpoint
 from areapo_torchrl.evaluation import evaluate
+from areapo_torchrl.training import loop
 
 os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
 
@@ -46,12 +47,12 @@ def _worker_policies(collector) -> list[dict[str, torch.Tensor]]:
 
 
 @needs_ray
-def test_ray_collector_trains_stops_on_a_dead_worker_and_resumes(recipe, ray_local, tmp_path, monkeypatch):  # noqa: F811
+def test_ray_collector_trains_stops_on_a_dead_worker_and_resumes(ray_local, tmp_path, monkeypatch):
     """2 Ray workers: a run checkpoints every batch; worker 1 is killed after the 512-frame checkpoint, so the run
     stops with Ray's error and last.pt stays the 512-frame one; resuming from it finishes the run, its workers
     starting from the restored observation statistics and weights."""
     overrides = [*TINY, "collector=ray", "algo.total_frames=768", "checkpoint.interval_frames=256"]
-    collectors, real_make, real_save = [], recipe.make_collector, recipe.save_checkpoint
+    collectors, real_make, real_save = [], loop.make_collector, loop.save_checkpoint
 
     def make_collector(*args, **kwargs):
         collectors.append(real_make(*args, **kwargs))
@@ -63,10 +64,10 @@ def test_ray_collector_trains_stops_on_a_dead_worker_and_resumes(recipe, ray_loc
             ray_local.kill(collectors[-1].remote_collectors[1])
         return written
 
-    monkeypatch.setattr(recipe, "make_collector", make_collector)
-    monkeypatch.setattr(recipe, "save_checkpoint", save_checkpoint)
+    monkeypatch.setattr(loop, "make_collector", make_collector)
+    monkeypatch.setattr(loop, "save_checkpoint", save_checkpoint)
     with pytest.raises(ray_local.exceptions.RayActorError):
-        recipe.train(compose_config(overrides), run_dir=tmp_path / "run")
+        loop.train(compose_config(overrides), run_dir=tmp_path / "run")
     last = tmp_path / "run" / "checkpoints" / "last.pt"
     state = load_checkpoint(last)
     assert (state["frames"], state["iteration"]) == (512, 2)
@@ -76,7 +77,7 @@ def test_ray_collector_trains_stops_on_a_dead_worker_and_resumes(recipe, ray_loc
 
     monkeypatch.undo()
     restored = {}
-    real_restore = recipe.restore_training_state
+    real_restore = loop.restore_training_state
 
     def restore_training_state(checkpoint, parts):
         counters = real_restore(checkpoint, parts)
@@ -84,9 +85,9 @@ def test_ray_collector_trains_stops_on_a_dead_worker_and_resumes(recipe, ray_loc
         restored["workers"] = _worker_policies(parts.collector)
         return counters
 
-    monkeypatch.setattr(recipe, "restore_training_state", restore_training_state)
+    monkeypatch.setattr(loop, "restore_training_state", restore_training_state)
     cluster_overrides = ["collector.ray_init_config.address=auto"]  # where Ray runs may change on resume
-    resumed = recipe.train(
+    resumed = loop.train(
         compose_config([*overrides, *cluster_overrides, f"resume={last}"]), run_dir=tmp_path / "resumed"
     )
     assert resumed.frames == 768
@@ -152,21 +153,21 @@ def test_evaluation_backend_is_checked():
 
 
 # ----------------------------------------------------------------------------------------------- without Ray
-def test_without_ray_the_error_names_the_extra(recipe, monkeypatch, tmp_path):  # noqa: F811
+def test_without_ray_the_error_names_the_extra(monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` now fails as if it were not installed
     with pytest.raises(ImportError, match=rf"collector=ray needs Ray.*{EXTRA}"):
-        recipe.train(compose_config([*TINY, "collector=ray"]), run_dir=tmp_path)
+        loop.train(compose_config([*TINY, "collector=ray"]), run_dir=tmp_path)
     assert not (tmp_path / "checkpoints").exists()
     with pytest.raises(ImportError, match=rf'backend="ray"\) needs Ray.*{EXTRA}'):
         evaluate("zero", "acrobot", [0, 1], duration=0.1, backend="ray")
 
 
-def test_ray_collector_config_is_checked(recipe, tmp_path):  # noqa: F811
+def test_ray_collector_config_is_checked(tmp_path):
     from areapo_torchrl.training.config_validation import ConfigError
 
     bad = ["collector=ray", "collector.num_workers=3", "collector.num_cpus_per_worker=0", "collector.ray_init_config=1"]
     with pytest.raises(ConfigError) as error:
-        recipe.train(compose_config([*TINY, *bad]), run_dir=tmp_path)
+        loop.train(compose_config([*TINY, *bad]), run_dir=tmp_path)
     for field in ("num_workers: must divide", "num_cpus_per_worker: must be", "ray_init_config: must be a mapping"):
         assert f"collector.{field}" in str(error.value)
 

@@ -110,15 +110,15 @@ def test_protocol_presets():
 @pytest.mark.parametrize("name", TRIALS)
 def test_score_of_the_recorded_trial_equals_the_official_one(trials, name):
     trial = trials[name]
-    up = is_up(torch.from_numpy(trial["X"]), SIM_PLANT)
+    up = is_up(torch.from_numpy(trial["X"]), SIM_PLANT.l)
     assert uptime(trial["T"], up).item() == pytest.approx(float(trial["uptime"]), abs=1e-9)
     assert int(count_swingups(trial["T"], up)) == int(trial["n_swingups"])
 
 
 def test_goal_region_and_swingup_dead_time():
-    assert goal_height(SIM_PLANT) == pytest.approx(0.45)
+    assert goal_height(SIM_PLANT.l) == pytest.approx(0.45)
     states = torch.tensor([[math.pi, 0, 0, 0], [math.pi, 0.9, 0, 0], [0.0, 0, 0, 0], [math.nan, 0, 0, 0]])
-    assert is_up(states, SIM_PLANT).tolist() == [True, False, False, False]
+    assert is_up(states, SIM_PLANT.l).tolist() == [True, False, False, False]
     t = np.arange(11) * 0.5
     up = np.array([0, 1, 0, 1, 1, 0, 0, 1, 0, 0, 1], dtype=bool)  # rising edges at 0.5, 1.5, 3.5, 5.0 s
     assert int(count_swingups(t, up)) == 3  # 1.5 s is within 1 s of the counted 0.5 s

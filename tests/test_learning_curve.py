@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
+from areapo_torchrl.evaluation.evaluation_log import EVALUATIONS_CSV, EvaluationLog, read_evaluation_log
 from areapo_torchrl.evaluation.plots import plot_learning_curve
-from areapo_torchrl.training.evaluation_log import EVALUATIONS_CSV, EvaluationLog, read_evaluation_log
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

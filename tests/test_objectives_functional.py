@@ -227,7 +227,7 @@ def test_clipped_surrogate_by_hand():
     assert out.loss.item() == pytest.approx(expected, rel=1e-6)
     assert out.clip_fraction.item() == pytest.approx(0.75)
     log_r = ratios.log()
-    assert out.approx_kl.item() == pytest.approx(((ratios - 1) - log_r).mean().item(), rel=1e-5)
+    assert out.kl_approx.item() == pytest.approx(((ratios - 1) - log_r).mean().item(), rel=1e-5)
     out.loss.backward()
     # gradient only where the unclipped branch is active: samples 1 (0.8·1 < 0.95) and 2 (1.01 inside)
     assert (new.grad != 0).tolist() == [False, True, True, False]
@@ -244,7 +244,7 @@ def test_clipped_surrogate_stays_finite_where_the_ratio_would_overflow():
         (grad,) = torch.autograd.grad(out.loss, new)
         assert torch.isfinite(out.loss) and torch.isfinite(grad).all(), adv
         assert grad[0] == 0  # past the bound the sample has no gradient
-    assert math.isfinite(out.approx_kl.item()) and math.isfinite(out.mean_ratio.item())
+    assert math.isfinite(out.kl_approx.item()) and math.isfinite(out.mean_ratio.item())
     # at and below the bound the loss is the plain (SB3) formula
     at = torch.tensor([LOG_RATIO_MAX, 3.0, -40.0])
     plain = -torch.minimum(at.exp() * -1.0, at.exp().clamp(0.95, 1.05) * -1.0).mean()

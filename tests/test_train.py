@@ -22,10 +22,10 @@ from omegaconf import OmegaConf
 
 from areapo_torchrl.checkpoint import CheckpointError, load_checkpoint
 from areapo_torchrl.evaluation import PolicyController, load_controller
+from areapo_torchrl.evaluation.evaluation_log import EVALUATIONS_CSV, read_evaluation_log
 from areapo_torchrl.modules.networks import PolicyNetwork
 from areapo_torchrl.training import loop
 from areapo_torchrl.training.config_validation import ConfigError, validate_config
-from areapo_torchrl.training.evaluation_log import EVALUATIONS_CSV, read_evaluation_log
 from areapo_torchrl.training.loop import train
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
@@ -219,7 +219,7 @@ def test_iros2024_preset_follows_the_released_checkpoints():
         ("collector.num_workers=3", "collector.num_workers"),
         ("device.name=tpu", "device.name"),
         ("eval.seeds=[]", "eval.seeds"),
-        ("logger.mode=online", "logger.mode"),
+        ("logger.mode=dryrun", "logger.mode"),
         ("resume=/no/such/checkpoint.pt", "resume"),
         ("algo.lr={kind:exponential,start:1e-3,end:1e-4}", "algo.lr.kind"),
         ("algo.lr={kind:cosine,start:5e-4,end:-5e-5}", "algo.lr.end"),
@@ -256,6 +256,18 @@ def test_every_bad_field_is_reported_at_once():
     ]
 
 
+def test_logger_mode_is_the_wandb_runs_mode(tmp_path):
+    from areapo_torchrl.training.builders import make_logger
+
+    for mode in ("disabled", "offline"):
+        logger = make_logger(compose_config(["logger=wandb", f"logger.mode={mode}"]), tmp_path / mode)
+        assert logger.experiment.settings.mode == mode
+        logger.log_metrics({"train/frames": 1.0}, step=1)
+        logger.experiment.finish()
+    assert not list((tmp_path / "disabled").rglob("*run-*"))
+    assert len(list((tmp_path / "offline" / "wandb").glob("offline-run-*"))) == 1
+
+
 def test_train_refuses_a_bad_config_before_building_anything(tmp_path):
     with pytest.raises(ConfigError, match=r"algo\.epochs"):
         train(compose_config([*TINY, "algo.epochs=0"]), run_dir=tmp_path)
@@ -286,7 +298,7 @@ def test_resumed_run_matches_the_uninterrupted_one(tiny_runs):
 def test_csv_logger_writes_one_file_per_metric(tiny_runs):
     full = tiny_runs[0]
     scalars = full.run_dir / "csv" / "scalars"
-    rows = (scalars / "train" / "loss_policy.csv").read_text().splitlines()
+    rows = (scalars / "train" / "loss_objective.csv").read_text().splitlines()
     assert [int(r.split(",")[0]) for r in rows] == [256, 512, 768, 1024]  # step = frames
     assert (scalars / "eval" / "score.csv").is_file()
     assert "gain_step_size" in next((full.run_dir / "csv" / "texts").rglob("*")).read_text()
@@ -345,6 +357,29 @@ def test_a_checkpoint_older_than_a_config_field_resumes_as_if_it_had_its_default
     shaped = compose_config([*TINY, "env.reward.uptime_bonus=1.0", f"resume={old}"])
     with pytest.raises(CheckpointError, match=r"env\.reward\.uptime_bonus: 0\.0 in the checkpoint, 1\.0 now"):
         train(shaped, run_dir=tmp_path / "shaped")
+
+
+def test_a_checkpoint_with_renamed_config_keys_resumes_and_fine_tunes_under_the_new_names(tiny_runs, tmp_path):
+    from areapo_torchrl.checkpoint import RENAMED_CONFIG_KEYS, migrate_config
+
+    state = torch.load(tiny_runs[1].last_checkpoint, map_location="cpu", weights_only=True)
+    for old, new in RENAMED_CONFIG_KEYS.items():  # write it as a checkpoint from before the renames
+        (section, old_leaf), new_leaf = old.split("."), new.split(".")[1]
+        state["config"][section][old_leaf] = state["config"][section].pop(new_leaf)
+    old = tmp_path / "old.pt"
+    torch.save(state, old)
+    assert load_checkpoint(old)["config"] == migrate_config(state["config"]) == _state(tiny_runs[1].last_checkpoint)[
+        "config"
+    ]
+    assert train(compose_config([*TINY, f"resume={old}"]), run_dir=tmp_path / "resumed").frames == 1024
+    tuned = compose_config([*TINY, "algo.total_frames=768", f"init_from={old}"])
+    assert train(tuned, run_dir=tmp_path / "tuned").frames == 768
+    changed = compose_config([*TINY, "algo.entropy_critic_coeff=0.25", f"resume={old}"])
+    with pytest.raises(CheckpointError, match=r"algo\.entropy_critic_coeff: 0\.5 in the checkpoint, 0\.25 now"):
+        train(changed, run_dir=tmp_path / "changed")
+    state["config"]["algo"]["entropy_critic_coeff"] = 0.25  # both names, two values: which one ran is unknown
+    with pytest.raises(CheckpointError, match=r"algo\.c2=0\.5 and its new name algo\.entropy_critic_coeff=0\.25"):
+        migrate_config(state["config"])
 
 
 def test_fine_tuning_starts_from_the_learner_under_a_new_config(tiny_runs, tmp_path):
@@ -472,12 +507,12 @@ def test_smoke_experiment_runs_from_the_command_line(tmp_path):
     assert len(runs) == 1
     record = runs[0].read_bytes()
     for metric in (
-        "train/loss_policy",
-        "train/loss_value",
-        "train/loss_entropy_value",
+        "train/loss_objective",
+        "train/loss_critic",
+        "train/loss_entropy_critic",
         "train/reward_gain",
         "train/entropy_gain",
-        "train/approx_kl",
+        "train/kl_approx",
         "train/clip_fraction",
         "train/explained_variance",
         "train/frames_per_s",
@@ -530,7 +565,7 @@ def test_multi_process_collector_trains_and_checkpoints(tmp_path):
     state = load_checkpoint(result.last_checkpoint)
     assert result.frames == 512 and state["collector"]["carrier"] is None
     assert state["obs_norm"]["count"] > 100  # worker 0's statistics, not the idle local env's
-    assert torch.isfinite(torch.tensor([h["train/loss_value"] for h in result.history])).all()
+    assert torch.isfinite(torch.tensor([h["train/loss_critic"] for h in result.history])).all()
 
 
 @pytest.mark.slow

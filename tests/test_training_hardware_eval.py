@@ -11,8 +11,8 @@ from hydra import compose, initialize_config_dir
 
 from areapo_torchrl.checkpoint import load_checkpoint
 from areapo_torchrl.evaluation import PolicyController, evaluate, load_controller
+from areapo_torchrl.evaluation.evaluation_log import read_evaluation_log
 from areapo_torchrl.training.evaluation import RealAIEvaluator, make_evaluator
-from areapo_torchrl.training.evaluation_log import read_evaluation_log
 from areapo_torchrl.training.loop import train
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]

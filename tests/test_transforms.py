@@ -282,7 +282,7 @@ def test_uptime_bonus_pays_b_exactly_where_the_score_counts_up():
     x = random_states(2000)
     x = torch.cat((x, torch.tensor([[math.pi, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0], [math.nan, 0.0, 0.0, 0.0]])))
     bonus = UptimeBonus(ICRA_PLANT.l, bonus=2.5).bonus_reward(x)
-    up = is_up(x, ICRA_PLANT)
+    up = is_up(x, ICRA_PLANT.l)
     assert 0 < up.sum() < len(x) - 3  # random states hit both sides of the threshold
     assert bonus.shape == (len(x), 1)
     assert torch.equal(bonus[:, 0], 2.5 * up.double())

@@ -210,7 +210,9 @@ class DoublePendulumEnv(EnvBase):
             (both joints).
         plant: a preset name of :meth:`PlantParams.presets` or a :class:`PlantParams`. Default: the ICRA 2025
             simulation plant ``"design_C.1/model_1.1"`` (frictionless, ±6 N m on both joints).
-        dt: integration (= control) step in seconds; default 0.002 s, the evaluation rate (training: 0.01 s).
+        dt: integration (= control) step in seconds; default 0.002 s, the ICRA 2025 evaluation's step, so that a bare
+            env steps as the official simulator does. :func:`~areapo_torchrl.envs.make_training_env` defaults to
+            0.01 s instead: the training step of the authors' published code (``configs/env/icra2025.yaml``).
         integrator: ``"rk4"`` or ``"euler"``.
         substeps: n ≥ 1 integration steps of dt/n per env step, under the step's torque (default 1). The hardware
             plant's Coulomb friction needs dt/n ≤ 0.002 s with RK4 (``docs/hardware_stage.md``).

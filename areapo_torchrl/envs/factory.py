@@ -85,8 +85,11 @@ def make_training_env(
     ``reset_std`` is σ (one number or 4) or a name of :data:`~areapo_torchrl.transforms.RESET_PRESETS`
     (``"icra2025_text"`` σ = 6, ``"icra2025_table"`` σ = 2, ``"iros2024"`` σ = 0.01). ``seed`` seeds the base
     env's generator, from which the reset and the truncation draw (``env.set_seed`` reseeds both).
-    ``substeps`` n integrates each step as n steps of dt/n (the hardware plant: dt 0.01, n = 5; see
-    :class:`DoublePendulumEnv`). ``compile_dynamics=True`` runs the plant step as one compiled kernel.
+    ``dt`` defaults to 0.01 s, the training step of the authors' published code (``configs/env/icra2025.yaml``):
+    five times the 0.002 s evaluation step that a bare :class:`DoublePendulumEnv` defaults to (the simulator's rate),
+    as the policy acts at 100 Hz in training. ``substeps`` n integrates each step as n steps of dt/n (the hardware
+    plant: dt 0.01, n = 5; see :class:`DoublePendulumEnv`). ``compile_dynamics=True`` runs the plant step as one
+    compiled kernel.
     ``passive_torque_limit`` τ_p > 0 gives one action per joint (the passive joint's motor up to τ_p N m; see
     :class:`DoublePendulumEnv`), 0 one action on the actuated joint. ``randomization`` is a preset name of
     :data:`~areapo_torchrl.transforms.RANDOMIZATION_PRESETS` or ``{field: (low, high) factor range}`` (with an

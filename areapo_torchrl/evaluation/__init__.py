@@ -7,15 +7,13 @@ evaluator (docs/realaigym.md#icra-2025-simulation-protocol).
 """
 
 from areapo_torchrl.evaluation.controllers import (
-    ACTUATED_JOINT,
-    ROBOTS,
     PolicyController,
     ZeroController,
     available_pretrained,
     check_robot,
     load_controller,
 )
-from areapo_torchrl.evaluation.evaluate import SCHEDULES, EvaluationResult, evaluate, make_schedule
+from areapo_torchrl.evaluation.evaluator import SCHEDULES, EvaluationResult, evaluate, make_schedule
 from areapo_torchrl.evaluation.lqr import LQRController, linearize, solve_care
 from areapo_torchrl.evaluation.pid import PIDGains, PointPID, point_pid_torque
 from areapo_torchrl.evaluation.plant import EvaluationPlant
@@ -27,9 +25,7 @@ from areapo_torchrl.evaluation.schedule import DisturbanceSchedule
 from areapo_torchrl.evaluation.score import count_swingups, goal_height, is_up, uptime
 
 __all__ = [
-    "ACTUATED_JOINT",
     "PROTOCOLS",
-    "ROBOTS",
     "SCHEDULES",
     "DisturbanceSchedule",
     "EvaluationPlant",

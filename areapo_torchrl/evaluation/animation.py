@@ -50,7 +50,7 @@ def animate_trial(
     ax = figure.subplots()
     reach = 1.1 * (l1 + l2)
     ax.set(xlim=(-reach, reach), ylim=(-reach, reach), aspect="equal", xticks=[], yticks=[])
-    ax.axhline(goal_height(plant, height), color="tab:green", ls="--", lw=0.8)
+    ax.axhline(goal_height(plant.l, height), color="tab:green", ls="--", lw=0.8)
     ax.plot([0.0], [0.0], "ks", markersize=6)
     (links,) = ax.plot([], [], "o-", lw=3, color="tab:blue", markersize=5)
     label = ax.text(0.02, 0.96, "", transform=ax.transAxes, va="top", fontsize=9)

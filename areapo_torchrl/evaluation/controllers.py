@@ -29,13 +29,11 @@ from torch.nn import functional as F
 from areapo_torchrl.checkpoint import bundle_torque_limits, make_policy_bundle, validate_policy_bundle
 from areapo_torchrl.envs.dynamics import PlantParams
 from areapo_torchrl.modules.networks import PolicyNetwork
-from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS, actuated_joint
+from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS, actuated_joint, check_robot
 from areapo_torchrl.transforms.functional import ENCODINGS, encode_observation, normalize_observation, observation_dim
 
 __all__ = [
-    "ACTUATED_JOINT",
     "PRETRAINED_DIR",
-    "ROBOTS",
     "PolicyController",
     "ZeroController",
     "available_pretrained",
@@ -43,9 +41,6 @@ __all__ = [
     "load_controller",
 ]
 
-ROBOTS: tuple[str, ...] = AI_OLYMPICS_ROBOTS
-#: index of the actuated joint: the acrobot drives the elbow (joint 2), the pendubot the shoulder (joint 1)
-ACTUATED_JOINT: dict[str, int] = {robot: actuated_joint(robot) for robot in ROBOTS}
 PRETRAINED_DIR = Path(__file__).resolve().parents[1] / "pretrained"
 # released npz key prefix -> PolicyNetwork submodule (v2/v3 name the std head "actor.std", the hardware weights
 # "actor.log_std"; the deterministic controller does not use it)
@@ -89,18 +84,11 @@ def _float64_vector(value: Any) -> torch.Tensor:
     return torch.as_tensor(np.asarray(value, dtype=np.float64)).reshape(-1)
 
 
-def check_robot(robot: str) -> str:
-    """``robot`` if it is one of :data:`ROBOTS`, else a ValueError naming the allowed ones."""
-    if robot not in ROBOTS:
-        raise ValueError(f"unknown robot {robot!r}; allowed: {list(ROBOTS)}")
-    return robot
-
-
 def _torque_limits(
     robot: str, action_dim: int, max_torque: float | None, torque_limits: Sequence[float] | None
 ) -> torch.Tensor:
     """The per-joint limits [2] of ``τ = limits · a`` (module docstring), checked against the network's outputs."""
-    joint = ACTUATED_JOINT[check_robot(robot)]
+    joint = actuated_joint(robot)
     if action_dim not in (1, 2):
         raise ValueError(
             f"a policy controller needs a network with 1 output (the actuated joint) or 2 (one per joint), "
@@ -305,8 +293,8 @@ class PolicyController(nn.Module):
                 f"{path} is no released AR-EAPO policy: it lacks {missing}; policy=<file> must be {POLICY_FILE_KINDS}"
             )
         joint = int(arrays["actuated_joint"])
-        if joint != ACTUATED_JOINT[robot]:
-            owner = next(r for r, j in ACTUATED_JOINT.items() if j == joint)
+        if joint != actuated_joint(robot):
+            owner = next(r for r in AI_OLYMPICS_ROBOTS if actuated_joint(r) == joint)
             raise ValueError(f"{path} actuates joint {joint + 1} (a {owner} policy), not the {robot}'s")
         state_dict = {}
         for key, value in arrays.items():

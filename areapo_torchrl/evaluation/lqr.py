@@ -19,7 +19,7 @@ import torch
 from torch import nn
 
 from areapo_torchrl.envs.dynamics import PlantParams, forward_dynamics
-from areapo_torchrl.evaluation.controllers import ACTUATED_JOINT, check_robot
+from areapo_torchrl.robots import actuated_joint, check_robot
 from areapo_torchrl.transforms.functional import wrapped_state_error
 
 __all__ = ["LQRController", "care_residual", "linearize", "solve_care"]
@@ -72,7 +72,7 @@ class LQRController(nn.Module):
         self.register_buffer("gain", torch.as_tensor(np.asarray(gain, dtype=np.float64)).reshape(4))
         self.register_buffer("goal", torch.as_tensor(np.asarray(goal, dtype=np.float64)).reshape(4))
         selector = torch.zeros(2, dtype=torch.float64)
-        selector[ACTUATED_JOINT[robot]] = 1.0
+        selector[actuated_joint(robot)] = 1.0
         self.register_buffer("selector", selector)
 
     @classmethod
@@ -89,7 +89,8 @@ class LQRController(nn.Module):
         check_robot(robot)
         params = PlantParams.from_preset(plant) if isinstance(plant, str) else plant
         a, b = linearize(params)
-        b = b[:, ACTUATED_JOINT[robot] : ACTUATED_JOINT[robot] + 1]
+        joint = actuated_joint(robot)
+        b = b[:, joint : joint + 1]
         r_matrix = np.array([[float(r)]])
         p = solve_care(a, b, np.diag(np.asarray(q, dtype=np.float64)), r_matrix)
         gain = np.linalg.solve(r_matrix, b.T @ p)[0]

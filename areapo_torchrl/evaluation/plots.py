@@ -19,7 +19,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import EngFormatter
 
-from areapo_torchrl.training.evaluation_log import read_evaluation_log
+from areapo_torchrl.evaluation.evaluation_log import read_evaluation_log
 
 __all__ = ["CurveSource", "plot_learning_curve", "plot_scores", "plot_timeseries", "reset_windows"]
 
@@ -147,7 +147,7 @@ def plot_learning_curve(
     """Save evaluation score vs frames, one line per ``{label: source}`` with a marker at every evaluation, and a
     dashed horizontal line per ``reference_lines`` entry (e.g. ``{"released v3": 0.763}``), to ``output``.
 
-    A source is an evaluation log (see :mod:`areapo_torchrl.training.evaluation_log`: the csv or a run dir) or
+    A source is an evaluation log (see :mod:`areapo_torchrl.evaluation.evaluation_log`: the csv or a run dir) or
     its rows (mappings with ``frames`` and ``score``). Raises ``FileNotFoundError`` for a missing log and
     ValueError for a log or rows without ``frames`` / ``score``, no curves, or a non-finite reference value.
     Returns the path.

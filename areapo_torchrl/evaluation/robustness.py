@@ -31,7 +31,7 @@ import numpy as np
 
 from areapo_torchrl.envs.dynamics import PlantParams
 from areapo_torchrl.evaluation.controllers import check_robot, load_controller
-from areapo_torchrl.evaluation.evaluate import evaluate
+from areapo_torchrl.evaluation.evaluator import evaluate
 from areapo_torchrl.evaluation.plant import PerturbedPlant
 from areapo_torchrl.evaluation.protocol import Protocol, get_protocol
 from areapo_torchrl.evaluation.schedule import DisturbanceSchedule, check_seeds

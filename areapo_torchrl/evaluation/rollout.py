@@ -126,7 +126,7 @@ class _Scorer:
                 states[..., 2:].abs() > p.safety_velocity_limit
             ).any(-1)
             self.first_abort = self._first(index, unsafe, self.first_abort)
-        up = is_up(states, self.plant, self.protocol.height) & (index < self.first_abort)
+        up = is_up(states, self.plant.l, self.protocol.height) & (index < self.first_abort)
         self.up[start : start + states.shape[0]] = up
 
     def _first(self, index: torch.Tensor, flags: torch.Tensor, current: torch.Tensor) -> torch.Tensor:

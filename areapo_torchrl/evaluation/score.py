@@ -5,7 +5,9 @@
     score     = uptime / t_final
     #swingups = rising edges of up at T_i with T_i − T_last_counted > deadtime (1 s; T_last starts at −deadtime)
 
-A non-finite state is never up (``NaN > h`` is False in the official code too).
+A non-finite state is never up (``NaN > h`` is False in the official code too). ``is_up`` and ``goal_height`` are
+:mod:`areapo_torchrl.kinematics`' (one function each, taking the link lengths ``(l1, l2)``, e.g. ``plant.l``), which
+the reward transforms share.
 """
 
 from __future__ import annotations
@@ -13,20 +15,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from areapo_torchrl import kinematics
-from areapo_torchrl.envs.dynamics import PlantParams
+from areapo_torchrl.kinematics import goal_height, is_up
 
 __all__ = ["count_swingups", "goal_height", "is_up", "uptime"]
-
-
-def goal_height(plant: PlantParams, height: float = 0.9) -> float:
-    """The goal threshold ``h·(l1 + l2)`` [m] (0.45 m for design C.1)."""
-    return kinematics.goal_height(plant.l, height)
-
-
-def is_up(states: torch.Tensor, plant: PlantParams, height: float = 0.9) -> torch.Tensor:
-    """``y_ee > h·(l1 + l2)`` [...] for states [..., 4] (False where the state is not finite)."""
-    return kinematics.is_up(torch.as_tensor(states), plant.l, height)
 
 
 def uptime(t: torch.Tensor | np.ndarray, up: torch.Tensor | np.ndarray) -> torch.Tensor:

@@ -21,10 +21,10 @@ import torch
 from tqdm import tqdm
 
 from areapo_torchrl.distributed import ray_runtime
-from areapo_torchrl.evaluation.evaluate import EvaluationResult, evaluate, make_schedule
 from areapo_torchrl.evaluation.protocol import Protocol, get_protocol
 from areapo_torchrl.evaluation.rollout import Trajectories, _record_indices
 from areapo_torchrl.evaluation.schedule import DisturbanceSchedule
+from areapo_torchrl.evaluation.trials import EvaluationResult, evaluate_trials, make_schedule
 
 __all__ = ["evaluate_sharded", "merge_results", "shard_trials"]
 
@@ -90,7 +90,7 @@ def _merge_trajectories(parts: Sequence[EvaluationResult]) -> Trajectories | Non
 
 
 def _evaluate_shard(controller: Any, robot: str, schedule: DisturbanceSchedule, kwargs: dict[str, Any]):
-    return evaluate(controller, robot, schedule=schedule, **kwargs)
+    return evaluate_trials(controller, robot, schedule=schedule, **kwargs)
 
 
 def evaluate_sharded(

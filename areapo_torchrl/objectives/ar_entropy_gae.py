@@ -173,7 +173,7 @@ class AREntropyGAE(ValueEstimatorBase):
         self.entropy_gamma = check_unit_interval("entropy_gamma", gamma if entropy_gamma is None else entropy_gamma)
         self.tau = check_temperature(tau)
         self.gain_step_size = None if gain_step_size is None else check_gain_step_size(gain_step_size)
-        self.reuse_values = bool(skip_existing)
+        self.skip_existing = bool(skip_existing)  # torchrl's attribute name (ValueEstimatorBase)
         self.time_dim = time_dim
         for name in ("reward_gain", "entropy_gain", "gain_trace"):
             self.register_buffer(name, torch.zeros((), device=self._device))
@@ -369,7 +369,7 @@ class AREntropyGAE(ValueEstimatorBase):
             return v, v_next, zero, zero
         value_keys = (keys.value, next_key(keys.value), keys.entropy_value, next_key(keys.entropy_value))
         present = all(tensordict.get(k, None) is not None for k in value_keys)
-        if self.value_network is None or (self.reuse_values and present):
+        if self.value_network is None or (self.skip_existing and present):
             v, v_next, h, h_next = (_require(tensordict, k, "no value network given") for k in value_keys)
             return v, v_next, h, h_next
         self._check_shifted_params(params, target_params)
@@ -406,7 +406,7 @@ class AREntropyGAE(ValueEstimatorBase):
         keys = self.tensor_keys
         value_keys = (keys.value, next_key(keys.value))
         present = all(tensordict.get(k, None) is not None for k in value_keys)
-        if self.value_network is None or (self.reuse_values and present):
+        if self.value_network is None or (self.skip_existing and present):
             return [tuple(_require(tensordict, k, "no value network given") for k in value_keys)]
         self._check_shifted_params(params, target_params)
         pair = self._network_values(tensordict, self.value_network, [keys.value], params, target_params, time_dim)

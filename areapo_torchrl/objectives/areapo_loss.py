@@ -291,7 +291,7 @@ class AREAPOLoss(LossModule):
             out["loss_entropy"] = -self.entropy_coeff * entropy
         out.update(
             clip_fraction=surrogate.clip_fraction,
-            kl_approx=surrogate.approx_kl,
+            kl_approx=surrogate.kl_approx,
             mean_ratio=surrogate.mean_ratio,
             entropy=entropy.detach(),
             explained_variance=explained_variance(value, value_target),

@@ -234,7 +234,7 @@ class SurrogateLoss(NamedTuple):
 
     loss: torch.Tensor
     clip_fraction: torch.Tensor
-    approx_kl: torch.Tensor
+    kl_approx: torch.Tensor
     mean_ratio: torch.Tensor
 
 
@@ -278,9 +278,9 @@ def clipped_surrogate_loss(
     loss = -torch.minimum(ratio * advantage, clipped * advantage).mean()
     with torch.no_grad():
         clip_fraction = ((ratio - 1).abs() > clip_epsilon).to(ratio.dtype).mean()
-        approx_kl = ((ratio - 1) - log_ratio).mean()
+        kl_approx = ((ratio - 1) - log_ratio).mean()
         mean_ratio = ratio.mean()
-    return SurrogateLoss(loss, clip_fraction, approx_kl, mean_ratio)
+    return SurrogateLoss(loss, clip_fraction, kl_approx, mean_ratio)
 
 
 @torch.no_grad()

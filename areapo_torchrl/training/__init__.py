@@ -1,9 +1,11 @@
 """The training loop and its helpers.
 
-``loop`` (``train(cfg, run_dir=None) -> TrainResult``, the loop that ``recipes/train.py`` runs), ``config_validation`` (``validate_config``), ``builders`` (env, actor/critic, estimator, loss, optimiser,
-collector, replay buffer, logger from the config), ``state`` (what a checkpoint holds; resume),
-``evaluation`` (periodic evaluation), ``evaluation_log`` (the run's ``evaluations.csv``), ``metrics``
-(per-iteration metrics), ``runtime`` (seeding, threads, run dir, wall clock, frame schedules).
+``loop`` (``train(cfg, run_dir=None) -> TrainResult``: the loop that ``recipes/train.py`` runs),
+``config_validation`` (``validate_config``), ``builders`` (env, actor/critic, estimator, loss, optimiser, collector,
+replay buffer, logger from the config), ``state`` (what a checkpoint holds; resume), ``evaluation`` (periodic
+evaluation), ``metrics`` (per-iteration metrics), ``runtime`` (seeding, threads, run dir, wall clock, frame
+schedules), ``schedules`` / ``scheduled_values`` (values over frames). The run's ``evaluations.csv`` is written and
+read by :mod:`areapo_torchrl.evaluation.evaluation_log`.
 """
 
 from areapo_torchrl.training.config_validation import ConfigError, validate_config

@@ -178,9 +178,9 @@ def make_loss(
         actor,
         critic,
         clip_epsilon=float(algo.clip_epsilon),
-        critic_coeff=float(algo.vf_coef),
-        entropy_critic_coeff=float(algo.c2),
-        entropy_coeff=float(algo.ent_coef),
+        critic_coeff=float(algo.critic_coeff),
+        entropy_critic_coeff=float(algo.entropy_critic_coeff),
+        entropy_coeff=float(algo.entropy_coeff),
         normalize_advantage=bool(algo.normalize_advantage),
     )
     return loss.make_value_estimator(estimator)
@@ -277,8 +277,13 @@ def make_replay_buffer(cfg: DictConfig) -> TensorDictReplayBuffer:
 
 
 def make_logger(cfg: DictConfig, run_dir: Path) -> Logger | None:
-    """The metrics logger under ``run_dir``: wandb offline (``<run_dir>/wandb``), csv (``<run_dir>/csv``)
-    or none."""
+    """The metrics logger under ``run_dir``: wandb (``<run_dir>/wandb``) in ``logger.mode``, csv
+    (``<run_dir>/csv``) or none.
+
+    wandb's ``logger.mode``: ``offline`` (the default: written under ``<run_dir>/wandb/offline-run-*``, nothing waits
+    on the network; ``wandb sync`` uploads it later), ``online`` (streamed to the wandb server: needs the network
+    and a wandb login) or ``disabled`` (wandb's no-op run: nothing written). It overrides ``WANDB_MODE``.
+    """
     backend = cfg.logger.backend
     if backend == "none":
         return None
@@ -292,11 +297,12 @@ def make_logger(cfg: DictConfig, run_dir: Path) -> Logger | None:
 
     from torchrl.record.loggers.wandb import WandbLogger
 
-    os.environ["WANDB_MODE"] = "offline"  # nothing ever waits on the network
+    mode = cfg.logger.mode
     os.environ.setdefault("WANDB_SILENT", "true")
     return WandbLogger(
         exp_name=cfg.run_name,
-        offline=True,
+        offline=mode == "offline",
+        mode=mode,
         save_dir=str(run_dir),
         project=cfg.logger.project,
         group=cfg.logger.group,

@@ -15,7 +15,7 @@ import torch
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from areapo_torchrl.envs.dynamics import INTEGRATORS
-from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS as ROBOTS
+from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS
 from areapo_torchrl.training.schedules import parse_schedule, schedule_problems
 from areapo_torchrl.transforms.functional import ENCODINGS
 
@@ -23,7 +23,7 @@ ACTIVATIONS = ("relu", "tanh", "elu", "silu", "leaky_relu")
 LOG_PROB_MODES = ("sb3", "torchrl")
 COLLECTORS = ("single", "multi_sync", "ray")
 LOGGER_BACKENDS = ("wandb", "csv", "none")
-WANDB_MODES = ("offline",)
+WANDB_MODES = ("offline", "online", "disabled")  # wandb.init(mode=...)
 EVAL_KINDS = ("realai", "mean_reward")
 DEVICES = ("cpu", "cuda")
 
@@ -140,7 +140,7 @@ def validate_config(cfg: DictConfig) -> DictConfig:
     c.boolean("progress_bar")
 
     # --- robot
-    c.one_of("robot.name", ROBOTS)
+    c.one_of("robot.name", AI_OLYMPICS_ROBOTS)
     c.check("robot.plant", _is_known_plant, "a PlantParams preset name")
 
     # --- algo
@@ -154,9 +154,9 @@ def validate_config(cfg: DictConfig) -> DictConfig:
     )
     c.check("algo.gain_step_size", lambda v: _is_number(v) and 0 < v <= 1, "a number in (0, 1]")
     c.check("algo.clip_epsilon", lambda v: _is_number(v) and 0 < v < 1, "a number in (0, 1)")
-    c.non_negative("algo.vf_coef")
-    c.non_negative("algo.c2")
-    c.non_negative("algo.ent_coef")
+    c.non_negative("algo.critic_coeff")
+    c.non_negative("algo.entropy_critic_coeff")
+    c.non_negative("algo.entropy_coeff")
     c.boolean("algo.normalize_advantage")
     c.schedule("algo.lr", lambda v: v > 0, "a finite number > 0", until=total_frames)
     c.positive("algo.adam_eps")

@@ -15,7 +15,6 @@ are restored afterwards.
 from __future__ import annotations
 
 import inspect
-import logging
 from collections.abc import Callable
 from typing import Any
 
@@ -26,11 +25,11 @@ from torchrl.modules import ProbabilisticActor
 
 from areapo_torchrl.checkpoint import capture_global_rng_state, restore_global_rng_state
 from areapo_torchrl.envs.factory import observation_normalizer
+from areapo_torchrl.evaluation import evaluate, load_controller
 from areapo_torchrl.training.builders import make_env
 
 __all__ = ["Evaluator", "MeanRewardEvaluator", "RealAIEvaluator", "make_evaluator"]
 
-log = logging.getLogger(__name__)
 
 Evaluator = Callable[[dict[str, Any], ProbabilisticActor], dict[str, float]]
 
@@ -102,13 +101,8 @@ class RealAIEvaluator(_PreservesRNG):
 
 
 def make_evaluator(cfg: DictConfig) -> _PreservesRNG:
-    """The evaluator of ``eval.kind``; ``realai`` falls back to ``mean_reward`` (with a warning) while
-    :mod:`areapo_torchrl.evaluation` does not provide ``evaluate`` and ``load_controller``."""
+    """The evaluator of ``eval.kind``: ``realai`` (:class:`RealAIEvaluator`) or ``mean_reward``
+    (:class:`MeanRewardEvaluator`); there is no fallback from one to the other."""
     if cfg.eval.kind == "realai":
-        try:
-            from areapo_torchrl.evaluation import evaluate, load_controller
-        except ImportError:
-            log.warning("areapo_torchrl.evaluation.evaluate is not available: evaluating by mean reward instead")
-        else:
-            return RealAIEvaluator(cfg, evaluate, load_controller)
+        return RealAIEvaluator(cfg, evaluate, load_controller)
     return MeanRewardEvaluator(cfg)

@@ -32,6 +32,7 @@ from omegaconf import DictConfig
 from tqdm import tqdm
 
 from areapo_torchrl.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from areapo_torchrl.evaluation.evaluation_log import EVALUATIONS_CSV, EvaluationLog
 from areapo_torchrl.training.builders import (
     make_actor_critic,
     make_collector,
@@ -44,7 +45,6 @@ from areapo_torchrl.training.builders import (
 )
 from areapo_torchrl.training.config_validation import validate_config
 from areapo_torchrl.training.evaluation import make_evaluator
-from areapo_torchrl.training.evaluation_log import EVALUATIONS_CSV, EvaluationLog
 from areapo_torchrl.training.gradient_step import gradient_step
 from areapo_torchrl.training.metrics import MinibatchMeans, iteration_metrics
 from areapo_torchrl.training.runtime import (

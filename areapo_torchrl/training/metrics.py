@@ -7,25 +7,25 @@ from tensordict import TensorDictBase
 
 from areapo_torchrl.objectives import AREntropyGAE
 
-__all__ = ["LOSS_METRIC_NAMES", "MinibatchMeans", "iteration_metrics"]
+__all__ = ["LOSS_METRIC_KEYS", "MinibatchMeans", "iteration_metrics"]
 
-# loss-module output → logged name
-LOSS_METRIC_NAMES = {
-    "loss_objective": "loss_policy",
-    "loss_critic": "loss_value",
-    "loss_entropy_critic": "loss_entropy_value",
-    "loss_entropy": "loss_entropy_bonus",
-    "kl_approx": "approx_kl",
-    "clip_fraction": "clip_fraction",
-    "mean_ratio": "mean_ratio",
-    "entropy": "entropy",
-    "explained_variance": "explained_variance",
-    "entropy_explained_variance": "entropy_explained_variance",
-}
+# the loss-module outputs that are logged, as ``train/<key>`` (one name per quantity: the loss's own, torchrl's)
+LOSS_METRIC_KEYS = (
+    "loss_objective",
+    "loss_critic",
+    "loss_entropy_critic",
+    "loss_entropy",
+    "kl_approx",
+    "clip_fraction",
+    "mean_ratio",
+    "entropy",
+    "explained_variance",
+    "entropy_explained_variance",
+)
 
 
 class MinibatchMeans:
-    """Means over an iteration's minibatches of the loss outputs in :data:`LOSS_METRIC_NAMES` (one sync), and
+    """Means over an iteration's minibatches of the loss outputs in :data:`LOSS_METRIC_KEYS` (one sync), and
     the count of minibatches whose optimiser step was skipped (``skipped``: a non-finite gradient; not in the
     means)."""
 
@@ -35,7 +35,7 @@ class MinibatchMeans:
         self.skipped = 0
 
     def add(self, losses: TensorDictBase) -> None:
-        for key in LOSS_METRIC_NAMES:
+        for key in LOSS_METRIC_KEYS:
             value = losses.get(key, None)
             if value is not None:
                 value = value.detach()
@@ -47,7 +47,7 @@ class MinibatchMeans:
             return {}
         keys = list(self._sums)
         values = (torch.stack([self._sums[k].float() for k in keys]) / self.count).tolist()
-        return {LOSS_METRIC_NAMES[k]: v for k, v in zip(keys, values)}
+        return dict(zip(keys, values))
 
 
 def iteration_metrics(

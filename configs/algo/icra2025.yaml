@@ -13,10 +13,10 @@ gain_step_size: 0.01      # gain step size η of the bias-corrected ρ update, o
 
 # --- loss (AREAPOLoss, #loss)
 clip_epsilon: 0.05        # PPO clip range ε (Table I)
-vf_coef: 0.25             # value-loss coefficient: weight of MSE(V_r) (Table I)
-c2: 0.5                   # EAPO c2: weight of MSE(V_e) inside the value loss, so V_e gets vf_coef·c2 (Table I)
+critic_coeff: 0.25        # value-loss coefficient ("vf. coef."): weight of MSE(V_r) (Table I)
+entropy_critic_coeff: 0.5 # EAPO c2: weight of MSE(V_e) inside the value loss: V_e gets critic_coeff·c2 (Table I)
 normalize_advantage: true # per-minibatch normalisation of Â = Â_r + Â_e (Table I "adv. minibatch norm.")
-ent_coef: 0.0             # entropy-bonus weight: 0, entropy enters only through Â_e (#loss, every source)
+entropy_coeff: 0.0        # entropy-bonus weight: 0, entropy enters only through Â_e (#loss, every source)
 
 # --- optimiser (#networks, #loss)
 lr: 5.0e-4                # Adam learning rate, constant (Table I); or a schedule (docs/training.md)

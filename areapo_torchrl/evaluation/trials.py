@@ -1,4 +1,8 @@
-"""``evaluate``: the protocol's RealAI score of a controller over a set of seeds, as one batched simulation."""
+"""The local evaluation engine: one batched simulation of all trials of a controller, and its per-trial result.
+
+:func:`evaluate_trials` is :func:`areapo_torchrl.evaluation.evaluate` with ``backend="local"``; the sharded backend
+(:mod:`areapo_torchrl.evaluation.sharding`) runs it once per shard.
+"""
 
 from __future__ import annotations
 
@@ -11,17 +15,17 @@ from typing import Any
 import numpy as np
 import torch
 
-from areapo_torchrl.evaluation.controllers import check_robot, load_controller
+from areapo_torchrl.evaluation.controllers import load_controller
 from areapo_torchrl.evaluation.plant import EvaluationPlant
 from areapo_torchrl.evaluation.protocol import Protocol, get_protocol
 from areapo_torchrl.evaluation.rollout import Trajectories, simulate
 from areapo_torchrl.evaluation.schedule import DisturbanceSchedule, check_seeds
 from areapo_torchrl.evaluation.score import count_swingups, uptime
+from areapo_torchrl.robots import check_robot
 
-__all__ = ["BACKENDS", "SCHEDULES", "EvaluationResult", "evaluate", "make_schedule"]
+__all__ = ["SCHEDULES", "EvaluationResult", "evaluate_trials", "make_schedule"]
 
 SCHEDULES: tuple[str, ...] = ("official", "torch")
-BACKENDS: tuple[str, ...] = ("local", "ray")  # in-process, or sharded over Ray tasks (evaluation/sharding.py)
 
 
 def make_schedule(
@@ -158,7 +162,8 @@ def _json_clean(value: Any) -> Any:
     return value
 
 
-def evaluate(
+
+def evaluate_trials(
     controller: Callable[..., torch.Tensor] | str | Path | Mapping[str, Any],
     robot: str,
     seeds: Sequence[int] | int | None = None,
@@ -169,44 +174,10 @@ def evaluate(
     device: torch.device | str | None = None,
     progress: bool = False,
     record: bool | Sequence[int] | None = None,
-    backend: str = "local",
-    backend_options: Mapping[str, Any] | None = None,
     plant: EvaluationPlant | None = None,
 ) -> EvaluationResult:
-    """Score ``controller`` on ``robot`` under ``protocol`` for each seed, all trials in one batch.
-
-    ``controller`` is a batched callable (state [N, 4] → torque [N, 2]) or a spec for :func:`load_controller`.
-    ``schedule``: ``"official"`` (seed s = the official evaluator after ``np.random.seed(s)``), ``"torch"``, or a
-    :class:`DisturbanceSchedule` (then ``seeds`` is optional). ``duration`` (default: the protocol's 60 s) shortens
-    or lengthens the trials; the resets stay where the 60 s protocol puts them, and ``score = uptime / duration``.
-    ``record`` (True or trial indices) keeps their time series in ``result.trajectories``. ``plant`` replaces the
-    simulated plant (see :func:`~.rollout.simulate`; the robustness evaluation's per-trial perturbed plants).
-    ``backend="ray"`` splits the trials over Ray tasks and merges their results (the same per-seed scores;
-    ``backend_options``: ``shards``, ``num_cpus_per_shard``, ``ray_init_config`` of
-    :func:`~areapo_torchrl.evaluation.sharding.evaluate_sharded`; docs/distributed.md).
-    """
-    if backend not in BACKENDS:
-        raise ValueError(f"unknown backend {backend!r}; allowed: {list(BACKENDS)}")
-    if plant is not None and backend != "local":
-        raise ValueError(f"plant= needs backend='local' (one process holds the per-trial plant), got {backend!r}")
-    if backend == "ray":
-        from areapo_torchrl.evaluation.sharding import evaluate_sharded
-
-        options = dict(backend_options or {})
-        return evaluate_sharded(
-            controller,
-            robot,
-            seeds,
-            schedule=schedule,
-            protocol=protocol,
-            duration=duration,
-            device=device,
-            progress=progress,
-            record=record,
-            **options,
-        )
-    if backend_options:
-        raise ValueError(f"backend_options are for backend='ray', got {dict(backend_options)!r} with backend='local'")
+    """:func:`~areapo_torchrl.evaluation.evaluate` in this process (its arguments but the backend's): all trials in
+    one batched simulation."""
     check_robot(robot)
     protocol = get_protocol(protocol)
     duration = protocol.t_final if duration is None else float(duration)
