@@ -130,3 +130,12 @@ def test_a_missing_evaluation_dependency_is_an_error_that_names_it(missing):
     code = f"import sys; sys.modules[{missing!r}] = None; import areapo_torchrl.training.loop"
     proc = subprocess.run([sys.executable, "-c", code], cwd=PROJECT_ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode != 0 and "ModuleNotFoundError" in proc.stderr and f"'{missing}'" in proc.stderr
+
+
+def test_the_evaluate_function_is_not_shadowed_by_a_submodule_of_its_name():
+    import areapo_torchrl.evaluation as evaluation
+    from areapo_torchrl.evaluation import evaluator, trials
+
+    assert evaluation.evaluate is evaluator.evaluate and callable(evaluation.evaluate)
+    assert not (PACKAGE / "evaluation" / "evaluate.py").exists()
+    assert evaluation.EvaluationResult is trials.EvaluationResult

@@ -14,7 +14,6 @@ are restored afterwards.
 
 from __future__ import annotations
 
-import inspect
 from collections.abc import Callable
 from typing import Any
 
@@ -72,37 +71,30 @@ class MeanRewardEvaluator(_PreservesRNG):
 
 
 class RealAIEvaluator(_PreservesRNG):
-    """Mean RealAI score of the ICRA 2025 protocol (``areapo_torchrl.evaluation.evaluate``) over ``seeds``."""
+    """Mean RealAI score of ``eval.protocol`` (:func:`areapo_torchrl.evaluation.evaluate`) over ``eval.seeds``, with
+    the mean uptime and number of swing-ups."""
 
     name = "realai"
 
-    def __init__(self, cfg: DictConfig, evaluate: Callable[..., Any], load_controller: Callable[..., Any]) -> None:
-        self.evaluate, self.load_controller = evaluate, load_controller
+    def __init__(self, cfg: DictConfig) -> None:
         self.robot = cfg.robot.name
         self.seeds = [int(s) for s in cfg.eval.seeds]
         self.kwargs: dict[str, Any] = {"protocol": cfg.eval.protocol, "device": cfg.device.name}
         if cfg.eval.duration is not None:
-            if "duration" not in inspect.signature(evaluate).parameters:
-                raise ValueError(
-                    f"eval.duration={cfg.eval.duration} is set but areapo_torchrl.evaluation.evaluate "
-                    "takes no duration; use eval.duration=null"
-                )
             self.kwargs["duration"] = float(cfg.eval.duration)
 
     def run(self, bundle: dict[str, Any], actor: ProbabilisticActor) -> dict[str, float]:
-        controller = self.load_controller(bundle, self.robot)
-        result = self.evaluate(controller, self.robot, self.seeds, **self.kwargs)
-        metrics = {"score": float(result.mean_score)}
-        for name in ("uptime", "n_swingups"):
-            value = getattr(result, name, None)
-            if value is not None:
-                metrics[name] = float(torch.as_tensor(value, dtype=torch.float64).mean())
-        return metrics
+        result = evaluate(load_controller(bundle, self.robot), self.robot, self.seeds, **self.kwargs)
+        return {
+            "score": result.mean_score,
+            "uptime": float(result.uptime.mean()),
+            "n_swingups": float(result.n_swingups.mean()),
+        }
 
 
 def make_evaluator(cfg: DictConfig) -> _PreservesRNG:
     """The evaluator of ``eval.kind``: ``realai`` (:class:`RealAIEvaluator`) or ``mean_reward``
     (:class:`MeanRewardEvaluator`); there is no fallback from one to the other."""
     if cfg.eval.kind == "realai":
-        return RealAIEvaluator(cfg, evaluate, load_controller)
+        return RealAIEvaluator(cfg)
     return MeanRewardEvaluator(cfg)
