@@ -256,6 +256,16 @@ def test_every_bad_field_is_reported_at_once():
     ]
 
 
+def test_the_recipe_script_re_exports_the_loop():
+    """Code that loaded ``train`` from ``recipes/train.py`` (before the loop moved to the package) still gets it."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("areapo_train_recipe", PROJECT_ROOT / "recipes" / "train.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    assert script.train is train and script.TrainResult is loop.TrainResult
+
+
 def test_logger_mode_is_the_wandb_runs_mode(tmp_path):
     from areapo_torchrl.training.builders import make_logger
 
