@@ -39,6 +39,7 @@ MUST_HAVE_EXAMPLES = [
     "areapo_torchrl.modules.make_critic",
     "areapo_torchrl.evaluation.PolicyController",
     "areapo_torchrl.evaluation.load_controller",
+    "areapo_torchrl.evaluation.evaluate",
     "areapo_torchrl.evaluation.DisturbanceSchedule.official",
 ]
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE

@@ -47,6 +47,13 @@ def evaluate(
     ``backend_options``: ``shards``, ``num_cpus_per_shard``, ``ray_init_config`` of
     :func:`~areapo_torchrl.evaluation.sharding.evaluate_sharded`; docs/distributed.md).
 
+    Example:
+        >>> from areapo_torchrl.evaluation import evaluate
+        >>> result = evaluate("pretrained:pendubot", "pendubot", seeds=[0, 1], duration=1.0)  # 1 s of each 60 s trial
+        >>> result.n_swingups
+        array([1, 1])
+        >>> round(result.mean_score, 2)  # uptime / duration
+        0.4
     """
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; allowed: {list(BACKENDS)}")
