@@ -347,3 +347,52 @@ def test_plant_batch_check_names_the_bad_column():
     with pytest.raises(ValueError, match="one torque limit"):
         other_limit = PlantParams.from_preset("design_C.1/model_1.0", torque_limit=(1.0, 1.0))
         PlantBatch.from_params([other_limit, *_random_plants(1)])
+
+
+# ------------------------------------------------------------------------------- the step's layout (bit for bit)
+def _rk4_by_components(x: torch.Tensor, tau: torch.Tensor, p: PlantParams, dt: float) -> torch.Tensor:
+    """RK4 written per state component with Python-float constants (the plain form of the formulas)."""
+    from areapo_torchrl.envs.dynamics import joint_accelerations
+
+    q1, q2, w1, w2 = x.unbind(-1)
+    tau1, tau2 = clip_torque(tau, p).unbind(-1)
+
+    def f(dq1, dq2, dw1, dw2, h):
+        v1, v2 = w1 + h * dw1, w2 + h * dw2
+        return (v1, v2, *joint_accelerations(q1 + h * dq1, q2 + h * dq2, v1, v2, tau1, tau2, p))
+
+    k1 = (w1, w2, *joint_accelerations(q1, q2, w1, w2, tau1, tau2, p))
+    k2 = f(*k1, 0.5 * dt)
+    k3 = f(*k2, 0.5 * dt)
+    k4 = f(*k3, dt)
+    k = tuple((a + 2 * (b + c) + d) / 6 for a, b, c, d in zip(k1, k2, k3, k4))
+    return torch.stack(tuple(xi + dt * dxi for xi, dxi in zip((q1, q2, w1, w2), k)), -1)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("batch", [1, 37, 64, 100])
+@pytest.mark.parametrize("preset", ["design_C.1/model_1.1", "design_C.1/model_1.0"])
+def test_step_is_bit_for_bit_the_per_component_formula(dtype, batch, preset):
+    # step() runs on the state's rows [4, B] with 0-dim tensor constants; every entry must still round as the
+    # per-component formula does (batch sizes with and without a SIMD remainder)
+    plant = PlantParams.from_preset(preset)
+    g = torch.Generator().manual_seed(batch)
+    x = (torch.randn(batch, 4, generator=g) * torch.tensor([3.0, 3.0, 10.0, 10.0])).to(dtype)
+    tau = (torch.randn(batch, 2, generator=g) * 8).to(dtype)
+    out = step(x, tau, plant, 0.01)
+    assert out.is_contiguous() and out.shape == x.shape
+    assert torch.equal(out, _rk4_by_components(x, tau, plant, 0.01))
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "euler"])
+def test_substeps_are_chained_steps_bit_for_bit(integrator):
+    plants = _random_plants(4)
+    x = torch.randn(4, 4, generator=torch.Generator().manual_seed(2)) * 3
+    tau = torch.randn(4, 2, generator=torch.Generator().manual_seed(3)) * 4
+    for plant in (plants[0], PlantBatch.from_params(plants, dtype=torch.float32)):
+        chained = x
+        for _ in range(5):
+            chained = step(chained, tau, plant, 0.01 / 5, integrator)
+        assert torch.equal(step(x, tau, plant, 0.01, integrator, substeps=5), chained)
+    with pytest.raises(ValueError, match="substeps must be a positive integer, got 0"):
+        step(x, tau, plants[0], 0.01, substeps=0)

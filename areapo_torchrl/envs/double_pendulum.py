@@ -37,8 +37,7 @@ from areapo_torchrl.envs.dynamics import (
     PlantBatch,
     PlantParams,
     clip_torque,
-    fold_plant,
-    step,
+    step_clipped,
 )
 from areapo_torchrl.robots import ACTUATED_JOINTS, ROBOTS
 
@@ -144,9 +143,7 @@ def advance(
     every entry is finite, unless the finite entries sum to an overflow; False always needs an exact check.
     """
     torque = action_to_joint_torque(action.to(state.dtype), action_to_torque, plant)
-    next_state, plant = state, fold_plant(plant, state)  # the plant's constants, once for all substeps
-    for _ in range(substeps):
-        next_state = step(next_state, torque, plant, dt / substeps, integrator)
+    next_state = step_clipped(state, torque, plant, dt, integrator, substeps)  # τ is clipped: no second clip
     return torque, next_state, torch.isfinite(next_state.sum())
 
 

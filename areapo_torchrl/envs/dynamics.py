@@ -46,6 +46,7 @@ __all__ = [
     "joint_accelerations",
     "mass_matrix",
     "step",
+    "step_clipped",
 ]
 
 Integrator = Literal["rk4", "euler"]
@@ -418,10 +419,10 @@ def joint_accelerations(q1, q2, qd1, qd2, tau1, tau2, p: Plant | _Folded, xp: Mo
     if not _is_one(c.gain):
         tau1, tau2 = tau1 * c.gain, tau2 * c.gain
     m11, m12, m22 = _mass_entries(q2, c, xp)
-    g1, g2 = _gravity_entries(q1, q2, c, xp)
+    link2 = c.g2 * xp.sin(q1 + q2)  # G2 = −link2, G1 = g1 sin q1 − link2 (as _gravity_entries, one negation less)
     h = _coriolis_factor(q2, c, xp)
-    rhs1 = tau1 + h * qd2 * (2 * qd1 + qd2) + g1
-    rhs2 = tau2 - h * qd1 * qd1 + g2
+    rhs1 = tau1 + h * qd2 * (qd1 + qd1 + qd2) + (c.g1 * xp.sin(q1) - link2)
+    rhs2 = tau2 - h * qd1 * qd1 - link2
     f1, f2 = _friction_entry(qd1, 0, c, xp), _friction_entry(qd2, 1, c, xp)
     if f1 is not None:
         rhs1 = rhs1 - f1
@@ -453,41 +454,107 @@ def step(
     p: Plant,
     dt: float,
     integrator: Integrator = "rk4",
+    substeps: int = 1,
 ) -> torch.Tensor:
     """One zero-order-hold integration step ``x ← x + dt·k`` after clipping τ to ±torque limit on both joints.
 
     ``p`` is one plant (:class:`PlantParams`) or one per env (:class:`PlantBatch` [*B]); the plant's constants
-    are folded once per step, and a torque gain k ≠ 1 scales the clipped torque once (B = k·I).
+    are folded once per step, and a torque gain k ≠ 1 scales the clipped torque once (B = k·I). With
+    ``substeps`` n > 1, n such steps of dt/n under the same τ.
 
     RK4: ``k = (k1 + 2(k2 + k3) + k4)/6`` with ``k1 = f(x)``, ``k2 = f(x + dt/2·k1)``, ``k3 = f(x + dt/2·k2)``,
-    ``k4 = f(x + dt·k3)``; Euler: ``k = f(x)`` (``Simulator.step`` of RealAIGym). The stages run on the state's
-    unbound columns, which keeps the step a short chain of elementwise kernels.
+    ``k4 = f(x + dt·k3)``; Euler: ``k = f(x)`` (``Simulator.step`` of RealAIGym).
     """
     if not dt > 0:
         raise ValueError(f"dt must be > 0, got {dt!r}")
     if integrator not in INTEGRATORS:
         raise ValueError(f"unknown integrator {integrator!r}; allowed: {list(INTEGRATORS)}")
+    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
     _check_last_dim("state", state, 4)
-    tau1, tau2 = clip_torque(torque, p).unbind(-1)
-    q1, q2, w1, w2 = state.unbind(-1)
+    torque = clip_torque(torque, p)
+    # the state, torque and per-env plant broadcast; the rows of step_clipped need one batch shape
+    shape = torch.broadcast_shapes(
+        state.shape[:-1], torque.shape[:-1], *((p.batch_shape,) if isinstance(p, PlantBatch) else ())
+    )
+    if state.shape[:-1] != shape:
+        state = state.expand(*shape, 4)
+    if torque.shape[:-1] != shape:
+        torque = torque.expand(*shape, 2)
+    return step_clipped(state, torque, p, dt, integrator, substeps)
+
+
+def step_clipped(
+    state: torch.Tensor, torque: torch.Tensor, p: Plant | _Folded, dt: float, integrator: str, substeps: int = 1
+) -> torch.Tensor:
+    """:func:`step` of a torque already clipped (no argument checks): the env's inner loop.
+
+    The stages work on the state as rows ``[4, *B]`` (a transposed view, no copy): each stage's state is one
+    ``x + h·k`` on all four rows, each ``k`` one ``stack`` of its rows, and the RK4 sum runs on whole ``[4, *B]``
+    tensors. The plant's float constants and the step sizes enter as 0-dim tensors of the state's dtype
+    (cached): a Python number costs a scalar-wrapping dispatch in every operation, a 0-dim tensor does not,
+    and both round the same (the constant is cast to the state's dtype first). Every entry goes through the
+    same IEEE operations in the same order as the per-component formulas above, so the result does not
+    depend on this layout bit for bit (``docs/env_speed.md``).
+    """
+    tau1, tau2 = torque.unbind(-1)
     plant = _fold(p, state)
     if not _is_one(plant.gain):
         tau1, tau2 = tau1 * plant.gain, tau2 * plant.gain
         plant = plant._replace(gain=1.0)
+    eager = not torch.compiler.is_compiling()
+    if eager:
+        plant = _tensor_constants(plant, state)
+    h = dt / substeps
+    half, full, six = _constants((0.5 * h, h, 6.0), state) if eager else (0.5 * h, h, 6.0)
+    x = state.movedim(-1, 0)
+    for _ in range(substeps):
+        x = _integrate_rows(x, tau1, tau2, plant, half, full, six, integrator)
+    return x.movedim(0, -1).contiguous()
 
-    def f(dq1, dq2, dw1, dw2, scale):  # f at x + scale·(dq1, dq2, dw1, dw2): returns (q̇1, q̇2, q̈1, q̈2)
-        v1, v2 = w1 + scale * dw1, w2 + scale * dw2
-        return (v1, v2, *joint_accelerations(q1 + scale * dq1, q2 + scale * dq2, v1, v2, tau1, tau2, plant))
 
-    k1 = (w1, w2, *joint_accelerations(q1, q2, w1, w2, tau1, tau2, plant))
-    if integrator == "euler":
-        k = k1
-    else:
-        k2 = f(*k1, 0.5 * dt)
-        k3 = f(*k2, 0.5 * dt)
-        k4 = f(*k3, dt)
-        k = tuple((a + 2 * (b + c) + d) / 6 for a, b, c, d in zip(k1, k2, k3, k4))
-    return torch.stack(tuple(x + dt * dx for x, dx in zip((q1, q2, w1, w2), k)), -1)
+def _integrate_rows(x, tau1, tau2, plant: _Folded, half, full, six, integrator: str) -> torch.Tensor:
+    """One RK4 (or Euler) step of the state rows ``x`` [4, *B]; returns the next rows [4, *B]."""
+
+    def f(xs: torch.Tensor) -> torch.Tensor:  # ẋ at the rows xs, as rows
+        q1, q2, w1, w2 = xs.unbind(0)
+        return torch.stack((w1, w2, *joint_accelerations(q1, q2, w1, w2, tau1, tau2, plant)))
+
+    k = f(x)
+    if integrator != "euler":
+        k2 = f(x + half * k)
+        k3 = f(x + half * k2)
+        k4 = f(x + full * k3)
+        k23 = k2 + k3
+        k = (k + (k23 + k23) + k4) / six
+    return x + full * k
+
+
+_CONSTANTS: dict[tuple, tuple[torch.Tensor, ...]] = {}
+
+
+def _constants(values: tuple[float, ...], like: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    """``values`` as 0-dim tensors of ``like``'s dtype and device (cached; a few entries per plant and dt)."""
+    key = (values, like.dtype, like.device)
+    cached = _CONSTANTS.get(key)
+    if cached is None:
+        if len(_CONSTANTS) >= 256:
+            _CONSTANTS.clear()
+        cached = tuple(torch.tensor(v, dtype=like.dtype, device=like.device) for v in values)
+        _CONSTANTS[key] = cached
+    return cached
+
+
+def _tensor_constants(c: _Folded, like: torch.Tensor) -> _Folded:
+    """``c`` with its float constants as 0-dim tensors (see :func:`step_clipped`); zeros stay Python zeros (a
+    friction term the plant lacks is skipped), per-env tensors stay as they are."""
+    flat = (*c[:7], *c.b, *c.cf)
+    floats = tuple(v for v in flat if isinstance(v, numbers.Real) and not _is_zero(v))
+    if not floats:
+        return c
+    it = iter(_constants(floats, like))
+    out = [next(it) if isinstance(v, numbers.Real) and not _is_zero(v) else v for v in flat]
+    return c._replace(**dict(zip(c._fields[:7], out[:7])), b=tuple(out[7:9]), cf=tuple(out[9:11]))
 
 
 def forward_kinematics(q: torch.Tensor, p: PlantParams) -> tuple[torch.Tensor, torch.Tensor]:
