@@ -284,6 +284,7 @@ class _Folded(NamedTuple):
     cf: tuple[Any, Any]
     gain: Any
     torque_limit: Pair | None = None
+    coulomb_slope: Any = 100.0  # the 100 of arctan(100 q̇_i)
 
 
 class _Columns:
@@ -395,7 +396,7 @@ def _friction_entry(qd_i, joint: int, c: _Folded, xp: ModuleType = torch):
     if _is_zero(b) and _is_zero(cf):
         return None
     viscous = b * qd_i
-    return viscous if _is_zero(cf) else viscous + cf * xp.arctan(100 * qd_i)
+    return viscous if _is_zero(cf) else viscous + cf * xp.arctan(c.coulomb_slope * qd_i)
 
 
 def friction_vector(qd: torch.Tensor, p: Plant) -> torch.Tensor:
@@ -548,13 +549,15 @@ def _constants(values: tuple[float, ...], like: torch.Tensor) -> tuple[torch.Ten
 def _tensor_constants(c: _Folded, like: torch.Tensor) -> _Folded:
     """``c`` with its float constants as 0-dim tensors (see :func:`step_clipped`); zeros stay Python zeros (a
     friction term the plant lacks is skipped), per-env tensors stay as they are."""
-    flat = (*c[:7], *c.b, *c.cf)
+    flat = (*c[:7], *c.b, *c.cf, c.coulomb_slope)
     floats = tuple(v for v in flat if isinstance(v, numbers.Real) and not _is_zero(v))
     if not floats:
         return c
     it = iter(_constants(floats, like))
     out = [next(it) if isinstance(v, numbers.Real) and not _is_zero(v) else v for v in flat]
-    return c._replace(**dict(zip(c._fields[:7], out[:7])), b=tuple(out[7:9]), cf=tuple(out[9:11]))
+    return c._replace(
+        **dict(zip(c._fields[:7], out[:7])), b=tuple(out[7:9]), cf=tuple(out[9:11]), coulomb_slope=out[11]
+    )
 
 
 def forward_kinematics(q: torch.Tensor, p: PlantParams) -> tuple[torch.Tensor, torch.Tensor]:
