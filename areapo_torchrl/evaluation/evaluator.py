@@ -59,33 +59,18 @@ def evaluate(
         raise ValueError(f"unknown backend {backend!r}; allowed: {list(BACKENDS)}")
     if plant is not None and backend != "local":
         raise ValueError(f"plant= needs backend='local' (one process holds the per-trial plant), got {backend!r}")
+    trial_options = {
+        "schedule": schedule,
+        "protocol": protocol,
+        "duration": duration,
+        "device": device,
+        "progress": progress,
+        "record": record,
+    }
     if backend == "ray":
         from areapo_torchrl.evaluation.sharding import evaluate_sharded
 
-        options = dict(backend_options or {})
-        return evaluate_sharded(
-            controller,
-            robot,
-            seeds,
-            schedule=schedule,
-            protocol=protocol,
-            duration=duration,
-            device=device,
-            progress=progress,
-            record=record,
-            **options,
-        )
+        return evaluate_sharded(controller, robot, seeds, **trial_options, **dict(backend_options or {}))
     if backend_options:
         raise ValueError(f"backend_options are for backend='ray', got {dict(backend_options)!r} with backend='local'")
-    return evaluate_trials(
-        controller,
-        robot,
-        seeds,
-        schedule=schedule,
-        protocol=protocol,
-        duration=duration,
-        device=device,
-        progress=progress,
-        record=record,
-        plant=plant,
-    )
+    return evaluate_trials(controller, robot, seeds, **trial_options, plant=plant)
