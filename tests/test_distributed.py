@@ -166,9 +166,11 @@ def test_ray_collector_config_is_checked(tmp_path):
     from areapo_torchrl.training.config_validation import ConfigError
 
     bad = ["collector=ray", "collector.num_workers=3", "collector.num_cpus_per_worker=0", "collector.ray_init_config=1"]
+    bad.append("collector.connect_timeout_s=0")
     with pytest.raises(ConfigError) as error:
         loop.train(compose_config([*TINY, *bad]), run_dir=tmp_path)
-    for field in ("num_workers: must divide", "num_cpus_per_worker: must be", "ray_init_config: must be a mapping"):
+    fields = ("num_workers: must divide", "num_cpus_per_worker: must be", "ray_init_config: must be a mapping")
+    for field in (*fields, "connect_timeout_s: must be"):
         assert f"collector.{field}" in str(error.value)
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
+from datetime import timedelta
 from pathlib import Path
 from typing import Any
 
@@ -234,6 +235,17 @@ def ray_remote_config(cfg: DictConfig) -> dict[str, Any]:
     return remote
 
 
+def set_weight_sync_timeout(seconds: float) -> None:
+    """How long the learner waits for the Ray actors to join the weight-sync process group.
+
+    torchrl 0.15 fixes it at 60 s (``torchrl.weight_update._ray._DIST_TIMEOUT``, read when the group is made), which a
+    busy machine exceeds while the actors import torch and build their envs; the run then fails with
+    ``DistStoreError: wait timeout after 60000ms``."""
+    from torchrl.weight_update import _ray as torchrl_ray_weight_sync
+
+    torchrl_ray_weight_sync._DIST_TIMEOUT = timedelta(seconds=float(seconds))
+
+
 def make_ray_collector(
     cfg: DictConfig, actor: ProbabilisticActor, *, frames_per_batch: int, total_frames: int
 ) -> BaseCollector:
@@ -247,6 +259,7 @@ def make_ray_collector(
     from areapo_torchrl.distributed import ray_init_kwargs, require_ray
 
     require_ray("collector=ray")
+    set_weight_sync_timeout(cfg.collector.connect_timeout_s)
     init_config = OmegaConf.to_container(cfg.collector.ray_init_config, resolve=True)
     collector = Collector(
         env_constructors(cfg),

@@ -254,6 +254,7 @@ def validate_config(cfg: DictConfig) -> DictConfig:
     if c.get("collector.name") == "ray":
         c.positive("collector.num_cpus_per_worker")
         c.non_negative("collector.num_gpus_per_worker")
+        c.positive("collector.connect_timeout_s")
         c.check("collector.memory_per_worker", lambda v: v is None or (_is_int(v) and v >= 1), "null or bytes >= 1")
         c.check("collector.ray_init_config", lambda v: isinstance(v, DictConfig), "a mapping of ray.init arguments")
 

@@ -70,6 +70,7 @@ RESUME_MAY_DIFFER = (
     "collector.num_cpus_per_worker",
     "collector.num_gpus_per_worker",
     "collector.memory_per_worker",
+    "collector.connect_timeout_s",
     "robot.hardware",  # acts only through the env.* fields that interpolate it, which are compared (resolved)
 )
 

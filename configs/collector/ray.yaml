@@ -10,6 +10,8 @@ num_workers: 2             # Ray collector actors (must divide algo.num_envs)
 num_cpus_per_worker: 1     # Ray CPUs reserved per actor (it also sets the actor's torch threads)
 num_gpus_per_worker: 0     # Ray GPUs per actor (fractions allowed); the learner's device is device.name
 memory_per_worker: null    # bytes of Ray memory reserved per actor; null reserves none
+connect_timeout_s: 300     # how long the learner waits for the actors to join torchrl's weight-sync process group
+                           #   (torchrl 0.15 waits 60 s, too short where actors start slowly on a busy machine)
 ray_init_config:           # arguments of ray.init(), used only when no Ray runtime is up in the process yet
   address: null            #   null: Ray's default ($RAY_ADDRESS, else a `ray start` cluster on this machine, else a
                            #   new local instance); local: always a new local instance; auto: join the running
