@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 import torch
+from released_policy_reference import numpy_released_policy, random_states
 
 from areapo_torchrl.envs.dynamics import PlantParams, forward_dynamics
 from areapo_torchrl.evaluation import (
@@ -31,29 +32,6 @@ def _released(reference_dir, version, robot):
     return reference_dir / "policies" / f"ar_eapo_{version}_{robot}.npz"
 
 
-def _numpy_policy(path, states):
-    """The deterministic controller of shared/reference/README.md, written out in numpy."""
-    w = np.load(path)
-    vmax = float(w["max_velocity"])
-    o = np.concatenate(
-        [(np.mod(states[:, :2], 2 * np.pi) - np.pi) / np.pi, np.clip(states[:, 2:], -vmax, vmax) / vmax], 1
-    )
-    o = np.clip((o - w["obs_norm.mean"]) / np.sqrt(w["obs_norm.var"] + w["obs_norm.eps"]), -10, 10).astype(np.float32)
-    h = np.maximum(o @ w["actor.0.weight"].T + w["actor.0.bias"], 0)
-    h = np.maximum(h @ w["actor.2.weight"].T + w["actor.2.bias"], 0)
-    a = np.tanh(h @ w["actor.mean.weight"].T + w["actor.mean.bias"])[:, 0].astype(np.float64)
-    torque = np.zeros((len(states), 2))
-    torque[:, int(w["actuated_joint"])] = float(w["max_torque"]) * a
-    return torque
-
-
-def _random_states(n, seed=0):
-    g = torch.Generator().manual_seed(seed)
-    q = (torch.rand(n, 2, generator=g, dtype=torch.float64) - 0.5) * 8 * math.pi
-    qd = (torch.rand(n, 2, generator=g, dtype=torch.float64) - 0.5) * 70
-    return torch.cat((q, qd), 1)
-
-
 @pytest.mark.parametrize("version", ["v3", "v2"])
 @pytest.mark.parametrize("robot", ["acrobot", "pendubot"])
 def test_released_weights_reproduce_the_reference_controller(reference_dir, version, robot):
@@ -61,14 +39,14 @@ def test_released_weights_reproduce_the_reference_controller(reference_dir, vers
     controller = load_controller(str(path), robot)
     assert isinstance(controller, PolicyController)
     assert controller.max_velocity == (30.0 if version == "v3" else 20.0)
-    states = _random_states(512)
+    states = random_states(512)
     with torch.inference_mode():
         torque = controller(states).numpy()
-    np.testing.assert_allclose(torque, _numpy_policy(path, states.numpy()), atol=5e-5, rtol=0)
+    np.testing.assert_allclose(torque, numpy_released_policy(path, states.numpy()), atol=5e-5, rtol=0)
     passive = 1 - (1 if robot == "acrobot" else 0)
     assert np.all(torque[:, passive] == 0) and np.abs(torque).max() <= 6
     # the folded observation maths is the functional one, to the float32 bit the network sees
-    many = _random_states(20000, seed=2)
+    many = random_states(20000, seed=2)
     many[:10, :2] = torch.tensor([0.0, 2 * math.pi])
     functional = normalize_observation(
         encode_observation(many, "realaigym", controller.max_velocity),
@@ -114,7 +92,7 @@ def test_bundle_round_trip_through_checkpoints(reference_dir, tmp_path):
         "std.weight",
         "std.bias",
     ]
-    states = _random_states(256, seed=1)
+    states = random_states(256, seed=1)
     expected = controller(states)
     torch.testing.assert_close(load_controller(bundle, "acrobot")(states), expected, rtol=0, atol=0)
     checkpoint = tmp_path / "ckpt.pt"
@@ -132,7 +110,7 @@ def test_trig_encoded_bundle_without_normalisation():
     network = PolicyNetwork(6, 1, (32, 32), "tanh")
     controller = PolicyController(network, "pendubot", encoding="trig", max_velocity=20.0, max_torque=5.0)
     rebuilt = load_controller(controller.to_bundle(), "pendubot")
-    states = _random_states(16)
+    states = random_states(16)
     torch.testing.assert_close(rebuilt(states), controller(states))
     float32_torque = controller(states)
     controller.double()  # the fast path follows a dtype change of the network

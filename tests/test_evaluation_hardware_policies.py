@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import math
 import pickle
 
 import numpy as np
 import pytest
 import torch
+from released_policy_reference import numpy_released_policy, random_states
 
 from areapo_torchrl.checkpoint import CheckpointError, export_policy, make_policy_bundle, validate_policy_bundle
 from areapo_torchrl.evaluation import PolicyController, evaluate, load_controller
@@ -23,26 +23,6 @@ def _hardware_weights(reference_dir, robot):
     return reference_dir / "policies" / f"ar_eapo_v3hw_{robot}.npz"
 
 
-def _numpy_hardware_policy(path, states):
-    """The hardware controller of shared/reference/README.md written out in numpy: τ = torque_limits · tanh(μ)."""
-    w = np.load(path)
-    vmax = float(w["max_velocity"])
-    o = np.concatenate(
-        [(np.mod(states[:, :2], 2 * np.pi) - np.pi) / np.pi, np.clip(states[:, 2:], -vmax, vmax) / vmax], 1
-    )
-    o = np.clip((o - w["obs_norm.mean"]) / np.sqrt(w["obs_norm.var"] + w["obs_norm.eps"]), -10, 10).astype(np.float32)
-    h = np.maximum(o @ w["actor.0.weight"].T + w["actor.0.bias"], 0)
-    h = np.maximum(h @ w["actor.2.weight"].T + w["actor.2.bias"], 0)
-    return w["torque_limits"] * np.tanh(h @ w["actor.mean.weight"].T + w["actor.mean.bias"]).astype(np.float64)
-
-
-def _random_states(n, seed=0):
-    g = torch.Generator().manual_seed(seed)
-    q = (torch.rand(n, 2, generator=g, dtype=torch.float64) - 0.5) * 8 * math.pi
-    qd = (torch.rand(n, 2, generator=g, dtype=torch.float64) - 0.5) * 70
-    return torch.cat((q, qd), 1)
-
-
 @pytest.mark.parametrize(("robot", "limits", "vmax"), [("acrobot", [0.5, 6.0], 20.0), ("pendubot", [6.0, 0.5], 25.0)])
 def test_hardware_weights_are_the_reference_controller(reference_dir, robot, limits, vmax):
     path = _hardware_weights(reference_dir, robot)
@@ -50,9 +30,9 @@ def test_hardware_weights_are_the_reference_controller(reference_dir, robot, lim
     assert isinstance(controller, PolicyController)
     assert controller.action_dim == 2 and controller.torque_limits.tolist() == limits
     assert controller.max_velocity == vmax and controller.max_torque == 6.0
-    states = _random_states(512)
+    states = random_states(512)
     torque = controller(states).detach()
-    np.testing.assert_allclose(torque.numpy(), _numpy_hardware_policy(path, states.numpy()), rtol=0, atol=1e-5)
+    np.testing.assert_allclose(torque.numpy(), numpy_released_policy(path, states.numpy()), rtol=0, atol=1e-5)
     passive = limits.index(0.5)
     assert 0 < torque[:, passive].abs().max() <= 0.5  # the passive joint's motor gets a small torque
     with pytest.raises(ValueError, match=f"a {robot} policy"):
@@ -71,7 +51,7 @@ def test_two_output_bundle_round_trip(reference_dir, tmp_path):
     bundle = controller.to_bundle()
     assert bundle["torque_limits"] == [6.0, 0.5] and bundle["max_torque"] == 6.0 and bundle["max_velocity"] == 25.0
     assert bundle["network"]["action_dim"] == 2 and bundle["state_dict"]["mean.weight"].shape == (2, 256)
-    states = _random_states(128, seed=2)
+    states = random_states(128, seed=2)
     expected = controller(states)
     path = tmp_path / "hw.pt"
     torch.save({"policy": bundle}, path)  # what a checkpoint / shipped file holds
@@ -91,7 +71,7 @@ def test_a_training_style_two_action_bundle():
     )
     assert bundle["max_torque"] == 6.0
     controller = load_controller(bundle, "acrobot")
-    states = _random_states(64)
+    states = random_states(64)
     obs = controller.observation(states).float()
     expected = network.deterministic_action(obs).double() * torch.tensor([0.5, 6.0], dtype=torch.float64)
     torch.testing.assert_close(controller(states), expected)
