@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 
 from areapo_torchrl.training.builders import make_actor_critic, make_env, make_estimator, make_loss, make_optimizer
 from areapo_torchrl.training.scheduled_values import RunSchedules, build_value, run_schedules
@@ -191,7 +192,7 @@ def test_a_resumed_run_follows_its_checkpoints_schedules_and_a_fine_tune_starts_
     assert saved["algo.lr"] == {"kind": "cosine", "start": 1e-3, "end": 1e-4, "begin": 0, "until": 8192}
     longer = _config(["algo.lr={kind:cosine,start:1e-3,end:1e-4}", "algo.total_frames=16384"])
     longer.resume = "x.pt"
-    resumed = run_schedules(longer, {"frames": 4096, "schedules": saved})
+    resumed = run_schedules(longer, {"frames": 4096, "schedules": saved, "config": OmegaConf.to_container(cfg)})
     assert resumed.schedules["algo.lr"].until == 8192  # resume (with more frames): the checkpoint's schedule
     old = run_schedules(longer, {"frames": 4096})  # a checkpoint from before schedules: the config's, from frame 0
     assert (old.schedules["algo.lr"].begin, old.schedules["algo.lr"].until) == (0, 16384)

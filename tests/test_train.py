@@ -345,16 +345,42 @@ def test_same_seed_gives_the_same_run_and_another_seed_does_not(tiny_runs, tmp_p
 
 def test_resume_with_a_different_config_is_refused(tiny_runs, tmp_path):
     half = tiny_runs[1]
-    cfg = compose_config([*TINY, "algo.tau=0.5", "env.p_trunc=0.01", f"resume={half.last_checkpoint}"])
+    cfg = compose_config([*TINY, "algo.lmbda=0.5", "env.p_trunc=0.01", f"resume={half.last_checkpoint}"])
     with pytest.raises(
         CheckpointError,
-        match=r"(?s)config differs.*algo\.tau: 1\.5 in the checkpoint, 0\.5 now"
+        match=r"(?s)config differs.*algo\.lmbda: 0\.8 in the checkpoint, 0\.5 now"
         r".*env\.p_trunc",
     ):
         train(cfg, run_dir=tmp_path)
     done = compose_config([*TINY, "algo.total_frames=512", f"resume={half.last_checkpoint}"])
     with pytest.raises(CheckpointError, match=r"raise algo\.total_frames"):
         train(done, run_dir=tmp_path)
+
+
+def test_a_resumed_run_may_extend_its_lr_and_tau_schedules_past_its_frames(tiny_runs, tmp_path):
+    """Resuming the 512-frame run (constant lr, τ 1.5) with schedules that change only from frame 512 on gives,
+    batch for batch, the run that those schedules give from scratch; a change before 512 is refused up front."""
+    half = tiny_runs[1]
+    lr = float(load_checkpoint(half.last_checkpoint)["config"]["algo"]["lr"])
+    lr_steps = f"algo.lr={{kind:steps,values:[{lr},{lr / 10}],at:[768]}}"
+    extended = [*TINY, lr_steps, "algo.tau={kind:cosine,start:1.5,end:0.5,begin:512}"]
+    straight = train(compose_config(extended), run_dir=tmp_path / "straight")
+    resumed = train(compose_config([*extended, f"resume={half.last_checkpoint}"]), run_dir=tmp_path / "resumed")
+    assert _without_timing(resumed.history) == _without_timing(straight.history[2:])
+    assert [h["train/lr"] for h in straight.history] == [lr, lr, lr, lr / 10]
+    assert [h["train/tau"] for h in straight.history] == [1.5, 1.5, 1.5, 1.0]
+    a, b = _state(straight.last_checkpoint), _state(resumed.last_checkpoint)
+    for part in ("actor", "critic", "estimator", "obs_norm"):
+        _assert_same_tensors(a[part], b[part])
+    assert b["schedules"]["algo.lr"]["kind"] == "steps"  # the resumed checkpoint records the extended schedule
+
+    early_steps = f"algo.lr={{kind:steps,values:[{lr},{lr / 10}],at:[256]}}"
+    early = compose_config([*TINY, early_steps, f"resume={half.last_checkpoint}"])
+    with pytest.raises(CheckpointError, match=r"(?s)cannot resume with algo\.lr.*at frame 256.*512 frames"):
+        train(early, run_dir=tmp_path / "early")
+    assert not (tmp_path / "early" / "checkpoints").exists()  # refused before anything ran
+    with pytest.raises(CheckpointError, match=r"algo\.tau.*at frame 0"):
+        train(compose_config([*TINY, "algo.tau=0.5", f"resume={half.last_checkpoint}"]), run_dir=tmp_path / "tau")
 
 
 def test_a_checkpoint_older_than_a_config_field_resumes_as_if_it_had_its_default(tiny_runs, tmp_path):

@@ -7,12 +7,16 @@
 
 The env is built with each scheduled value's largest (so that a transform the schedule ever needs, omitted at 0,
 is there); :meth:`RunSchedules.apply` then sets every value for the frames collected so far, before each batch.
-A checkpoint saves the run's resolved schedules (``"schedules"``), so a resumed run follows the same ones.
+A checkpoint saves the run's resolved schedules (``"schedules"``), so a resumed run follows the same ones, except
+that it may *extend* the schedule of a field of :data:`RESUME_MAY_EXTEND` (the learning rate, τ): a new schedule
+that gives the same value at every batch the checkpoint has trained (e.g. ``{kind: steps, values: [5e-4, 1e-4],
+at: [f1]}`` with ``f1`` past the checkpoint's frames, for a run trained at a constant 5e-4). The resumed run is then
+the run that the new schedule gives from scratch, batch for batch (:meth:`RunSchedules.extended_by`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -20,6 +24,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import EnvBase, TransformedEnv
 
+from areapo_torchrl.checkpoint import CheckpointError
 from areapo_torchrl.objectives.functional import check_temperature
 from areapo_torchrl.training.schedules import Schedule, Value, parse_schedule
 from areapo_torchrl.transforms import BernoulliTruncation, QuadraticCostReward, UptimeBonus
@@ -27,7 +32,15 @@ from areapo_torchrl.transforms import BernoulliTruncation, QuadraticCostReward, 
 if TYPE_CHECKING:
     from areapo_torchrl.objectives import AREntropyGAE
 
-__all__ = ["SCHEDULED_FIELDS", "RunSchedules", "ScheduledField", "build_value", "run_schedules"]
+__all__ = [
+    "RESUME_MAY_EXTEND",
+    "SCHEDULED_FIELDS",
+    "RunSchedules",
+    "ScheduleExtensionError",
+    "ScheduledField",
+    "build_value",
+    "run_schedules",
+]
 
 
 @dataclass(frozen=True)
@@ -54,6 +67,14 @@ SCHEDULED_FIELDS: tuple[ScheduledField, ...] = (
     ScheduledField("env.reward.uptime_bonus", "env/uptime_bonus"),
 )
 _FIELDS = {f.name: f for f in SCHEDULED_FIELDS}
+
+# Scheduled fields whose schedule a resumed run may extend (:meth:`RunSchedules.extended_by`): they set the optimiser
+# and the estimator between batches only; the env's fields also decide how the env is built.
+RESUME_MAY_EXTEND = ("algo.lr", "algo.tau")
+
+
+class ScheduleExtensionError(CheckpointError):
+    """A resumed run's schedule that differs from its checkpoint's over the frames already trained."""
 
 
 def _spec(cfg: DictConfig, name: str) -> Any:
@@ -106,6 +127,31 @@ class RunSchedules:
     def state_dict(self) -> dict[str, dict[str, Any]]:
         return {name: schedule.to_dict() for name, schedule in self.schedules.items()}
 
+    def extended_by(
+        self, new: RunSchedules, fields: Iterable[str], *, trained_frames: int, frames_per_batch: int
+    ) -> RunSchedules:
+        """These schedules (a checkpoint's) with those of ``new`` for ``fields`` (of :data:`RESUME_MAY_EXTEND`),
+        each of which must give the same value before every batch trained so far: frames
+        ``f = trained_frames − k·b`` (``k ≥ 1``, ``b = frames_per_batch``, ``f ≥ 0``). Raises
+        :class:`ScheduleExtensionError` naming the field, the first such frame where they differ and both values."""
+        unknown = sorted(set(fields) - set(RESUME_MAY_EXTEND))
+        if unknown:
+            raise ValueError(f"only the schedules of {list(RESUME_MAY_EXTEND)} may be extended, got {unknown}")
+        schedules = dict(self.schedules)
+        trained = range(trained_frames % frames_per_batch, trained_frames, frames_per_batch)
+        for name in fields:
+            old, replacement = self.schedules[name], new.schedules[name]
+            for frames in trained:
+                if replacement.value(frames) != old.value(frames):
+                    raise ScheduleExtensionError(
+                        f"cannot resume with {name} = {replacement.to_dict()}: it gives {replacement.value(frames)!r} "
+                        f"at frame {frames}, where the checkpoint's run used {old.value(frames)!r} "
+                        f"({old.to_dict()}); a resumed run may change the schedule only after the "
+                        f"{trained_frames} frames it has trained (or start a fine-tune with init_from=)"
+                    )
+            schedules[name] = replacement
+        return RunSchedules(schedules)
+
     def values(self, frames: int) -> dict[str, Value]:
         """Every field's value after ``frames`` frames."""
         return {name: schedule.value(frames) for name, schedule in self.schedules.items()}
@@ -151,10 +197,18 @@ def _set_env_values(env: EnvBase, values: Mapping[str, Value]) -> None:
 
 
 def run_schedules(cfg: DictConfig, checkpoint: Mapping[str, Any] | None) -> RunSchedules:
-    """The schedules of a run: a resumed run's (``cfg.resume``) are its checkpoint's (checkpoints written before
-    schedules existed: the config's, from frame 0); a fine-tune's (``cfg.init_from``) are the config's, from the
-    checkpoint's frames; a fresh run's are the config's, from frame 0."""
+    """The schedules of a run: a resumed run's (``cfg.resume``) are its checkpoint's, with the config's for the
+    fields of :data:`RESUME_MAY_EXTEND` that extend them (:meth:`RunSchedules.extended_by`; checkpoints written
+    before schedules existed: the config's, from frame 0); a fine-tune's (``cfg.init_from``) are the config's, from
+    the checkpoint's frames; a fresh run's are the config's, from frame 0."""
     if cfg.resume and checkpoint is not None and "schedules" in checkpoint:
-        return RunSchedules.from_state_dict(checkpoint["schedules"])
+        saved_config = OmegaConf.create(checkpoint["config"])
+        changed = [name for name in RESUME_MAY_EXTEND if _spec(cfg, name) != _spec(saved_config, name)]
+        return RunSchedules.from_state_dict(checkpoint["schedules"]).extended_by(
+            RunSchedules.from_config(cfg),
+            changed,
+            trained_frames=int(checkpoint["frames"]),
+            frames_per_batch=int(cfg.algo.num_envs) * int(cfg.algo.rollout_steps),
+        )
     begin = int(checkpoint["frames"]) if cfg.init_from and checkpoint is not None else 0
     return RunSchedules.from_config(cfg, begin=begin)

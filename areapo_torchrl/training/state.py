@@ -13,7 +13,7 @@ checkpoint, into a run whose config may differ.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -280,13 +280,17 @@ def _flatten(container: Any, prefix: str = "") -> dict[str, Any]:
     return {prefix[:-1]: container}
 
 
-def _may_differ(name: str) -> bool:
-    return any(name == field or name.startswith(field + ".") for field in RESUME_MAY_DIFFER)
+def _is_within(name: str, fields: Sequence[str]) -> bool:
+    return any(name == field or name.startswith(field + ".") for field in fields)
 
 
-def check_resume_compatible(saved_config: Mapping[str, Any], cfg: DictConfig, path: str) -> None:
-    """Raises :class:`CheckpointError` listing every field (other than :data:`RESUME_MAY_DIFFER`) where the
-    current config differs from the one the checkpoint was trained with."""
+def check_resume_compatible(
+    saved_config: Mapping[str, Any], cfg: DictConfig, path: str, *, extendable: Sequence[str] = ()
+) -> None:
+    """Raises :class:`CheckpointError` listing every field (other than :data:`RESUME_MAY_DIFFER` and
+    ``extendable``) where the current config differs from the one the checkpoint was trained with.
+    ``extendable``: scheduled fields whose schedules the run checks instead (``RunSchedules.extended_by``)."""
+    may_differ = (*RESUME_MAY_DIFFER, *extendable)
     flat = _flatten(saved_config)
     added = {  # a field the checkpoint lacks, unless it holds the field's sub-fields (a schedule: its kind, ...)
         name: value
@@ -298,7 +302,7 @@ def check_resume_compatible(saved_config: Mapping[str, Any], cfg: DictConfig, pa
     diffs = [
         f"{name}: {saved.get(name, '<absent>')!r} in the checkpoint, {now.get(name, '<absent>')!r} now"
         for name in sorted(set(saved) | set(now))
-        if not _may_differ(name) and saved.get(name, "<absent>") != now.get(name, "<absent>")
+        if not _is_within(name, may_differ) and saved.get(name, "<absent>") != now.get(name, "<absent>")
     ]
     if diffs:
         raise CheckpointError(
