@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 from tensordict import TensorDict
 from torchrl.envs import TransformedEnv
 from torchrl.envs.utils import check_env_specs
@@ -209,3 +210,17 @@ def test_friction_at_zero_velocity_is_zero():
     torque = -gravity_vector(at_rest[:, :2], plant)
     env = DoublePendulumEnv("double_pendulum", plant, dt=0.01, batch_size=(1,), action_mode="joint_torque")
     assert torch.equal(_set_and_step(env, at_rest, torque, 20), at_rest)  # balanced and at rest: stays put
+
+
+@pytest.mark.parametrize("robot", ["acrobot", "pendubot"])
+def test_the_one_command_hardware_experiment_is_the_three_presets_with_the_hardware_evaluation(robot):
+    preset = OmegaConf.to_container(compose_config([f"+experiment={robot}_hardware"]), resolve=True)
+    spelled = OmegaConf.to_container(
+        compose_config([f"robot={robot}", "env=hardware2025", "algo=hardware2025", "eval.protocol=hardware_2025"]),
+        resolve=True,
+    )
+    assert preset.pop("run_name") == f"{robot}_hardware_seed0"
+    spelled.pop("run_name")
+    assert preset == spelled
+    annealed = {"kind": "cosine", "start": 5e-4, "end": 5e-5, "begin": 20_000_000, "until": 40_000_000}
+    assert preset["algo"]["lr"] == annealed and preset["algo"]["total_frames"] == 40_000_000
