@@ -1,0 +1,533 @@
+"""Reliability across training seeds: the runs of one recipe trained with several seeds, as one table and one plot
+(docs/training.md#reliability-across-training-seeds).
+
+:func:`seed_study` takes one run dir per training seed (``recipes/train.py`` wrote them). For each run it reads
+``evaluations.csv`` (the training-time evaluations) and the chosen checkpoint (``checkpoints/best.pt`` by default,
+which the run chose on its own training-time evaluations). It then scores the checkpoint's deterministic policy on
+the **selection seeds** (default 0–9) and on the **held-out seeds** (default 10–19), one batched evaluation per seed
+set. Everything is checked before the first evaluation runs. Held-out seeds must be disjoint from the selection seeds
+and from the seeds the runs chose their checkpoints on (their ``eval.seeds``).
+
+The numbers come from pure functions of the evaluation rows, each testable alone:
+
+* :func:`evaluation_lineage`: the rows of a log that lead to its last row. A run resumed from an earlier checkpoint
+  evaluates frames again that it had already passed; the rows of the abandoned branch are dropped.
+* :func:`first_reaching`: the first evaluation whose score is ≥ the threshold, which gives the frames and the
+  training wall-clock time to that level.
+* :func:`run_summary`: one run's row: selection and held-out mean ± std over the seeds, frames and time to the
+  threshold and to the final (chosen) checkpoint.
+* :func:`aggregate_runs`: across runs, the mean ± std of the runs' held-out and selection means, the worst run
+  (lowest held-out mean), and the mean ± std of the frames and times to the threshold and to the final checkpoint.
+* :func:`markdown_table`: both as a markdown table for the README.
+
+Every std is the population std (ddof 0), as in the rest of the project (``EvaluationResult.std_score``).
+"""
+
+from __future__ import annotations
+
+import glob
+import math
+import numbers
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from areapo_torchrl.checkpoint import load_checkpoint
+from areapo_torchrl.evaluation.evaluation_log import EVALUATIONS_CSV, read_evaluation_log
+from areapo_torchrl.evaluation.evaluator import evaluate
+from areapo_torchrl.evaluation.plots import plot_learning_curve
+from areapo_torchrl.evaluation.protocol import get_protocol
+from areapo_torchrl.evaluation.schedule import check_seeds
+from areapo_torchrl.robots import check_robot
+
+__all__ = [
+    "STD_DDOF",
+    "RunResult",
+    "SeedScores",
+    "SeedStudy",
+    "aggregate_runs",
+    "check_seed_sets",
+    "evaluation_lineage",
+    "expand_run_dirs",
+    "first_reaching",
+    "markdown_table",
+    "mean_std",
+    "run_summary",
+    "seed_study",
+]
+
+#: ddof of every std of the study (the population std, as ``EvaluationResult.std_score``)
+STD_DDOF = 0
+#: the evaluation-log columns the study reads
+LOG_COLUMNS = ("frames", "wall_time_s", "score")
+
+
+# ------------------------------------------------------------------------------------------------- pure part
+def evaluation_lineage(rows: Sequence[Mapping[str, float]]) -> list[dict[str, float]]:
+    """The rows (file order) that lead to the last one: a row drops every earlier row at the same or more frames.
+
+    A run resumed from a checkpoint before its last evaluation appends evaluations of frames it had passed already;
+    the earlier rows at those frames belong to the abandoned branch. The result has strictly increasing ``frames``.
+    """
+    lineage: list[dict[str, float]] = []
+    for row in rows:
+        while lineage and lineage[-1]["frames"] >= row["frames"]:
+            lineage.pop()
+        lineage.append(dict(row))
+    return lineage
+
+
+def first_reaching(rows: Sequence[Mapping[str, float]], threshold: float) -> dict[str, float] | None:
+    """The first row (in order) whose ``score`` is ≥ ``threshold``, or None if no row reaches it."""
+    return next((dict(row) for row in rows if row["score"] >= threshold), None)
+
+
+def mean_std(values: Sequence[float | None]) -> dict[str, float] | None:
+    """``{"mean", "std", "n"}`` of the values that are not None (std with ddof :data:`STD_DDOF`); None if none are."""
+    present = np.array([float(v) for v in values if v is not None], dtype=np.float64)
+    if present.size == 0:
+        return None
+    return {"mean": float(present.mean()), "std": float(present.std(ddof=STD_DDOF)), "n": int(present.size)}
+
+
+def check_seed_sets(
+    selection: Sequence[int] | int, held_out: Sequence[int] | int
+) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """Both seed sets as tuples (:func:`~.schedule.check_seeds`); ValueError if they share a seed or repeat one."""
+    selection, held_out = check_seeds(selection), check_seeds(held_out)
+    for name, seeds in (("selection_seeds", selection), ("held_out_seeds", held_out)):
+        if len(set(seeds)) != len(seeds):
+            raise ValueError(f"{name} must not repeat a seed, got {list(seeds)}")
+    shared = sorted(set(selection) & set(held_out))
+    if shared:
+        raise ValueError(
+            f"held_out_seeds {list(held_out)} and selection_seeds {list(selection)} share the seeds {shared}; "
+            "held-out seeds must never be chosen on: use disjoint sets (default 0-9 and 10-19)"
+        )
+    return selection, held_out
+
+
+@dataclass(frozen=True)
+class SeedScores:
+    """The RealAI scores of one policy on a set of seeds (official schedules), and its non-finite trials."""
+
+    seeds: tuple[int, ...]
+    scores: tuple[float, ...]
+    n_nonfinite: int = 0
+
+    @property
+    def mean(self) -> float:
+        return float(np.mean(self.scores))
+
+    @property
+    def std(self) -> float:
+        return float(np.std(self.scores, ddof=STD_DDOF))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "seeds": list(self.seeds),
+            "scores": list(self.scores),
+            "mean": self.mean,
+            "std": self.std,
+            "n_nonfinite": self.n_nonfinite,
+        }
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """One training run of the study.
+
+    Attributes:
+        label: the run dir's name; ``run_dir`` its path, ``checkpoint`` the chosen checkpoint's path.
+        seed: the training seed (the checkpoint config's ``seed``).
+        frames, iteration, wall_time_s: the chosen checkpoint's (``wall_time_s`` None for checkpoints written
+            before it was recorded); ``training_score``: its ``best_score``.
+        curve: the lineage (:func:`evaluation_lineage`) of the run's ``evaluations.csv``.
+        training_eval: how those evaluations ran (the run config's ``eval.protocol``, ``eval.seeds``,
+            ``eval.duration``).
+        selection, held_out: the checkpoint's scores on the two seed sets.
+    """
+
+    label: str
+    run_dir: str
+    checkpoint: str
+    seed: int | None
+    frames: int
+    iteration: int
+    wall_time_s: float | None
+    training_score: float | None
+    curve: list[dict[str, float]]
+    training_eval: dict[str, Any]
+    selection: SeedScores
+    held_out: SeedScores
+
+
+def run_summary(run: RunResult, threshold: float) -> dict[str, Any]:
+    """One run's numbers: the seed sets' mean ± std, frames / wall time to ``threshold`` (first training-time
+    evaluation reaching it; ``reached`` False and None values if none does) and to the final checkpoint."""
+    crossing = first_reaching(run.curve, threshold)
+    return {
+        "label": run.label,
+        "run_dir": run.run_dir,
+        "checkpoint": run.checkpoint,
+        "seed": run.seed,
+        "selection": run.selection.to_dict(),
+        "held_out": run.held_out.to_dict(),
+        "threshold": {
+            "value": threshold,
+            "reached": crossing is not None,
+            "frames": None if crossing is None else int(crossing["frames"]),
+            "wall_time_s": None if crossing is None else float(crossing["wall_time_s"]),
+            "score": None if crossing is None else float(crossing["score"]),
+        },
+        "final": {
+            "frames": run.frames,
+            "iteration": run.iteration,
+            "wall_time_s": run.wall_time_s,
+            "training_score": run.training_score,
+        },
+        "training_eval": dict(run.training_eval),
+        "n_evaluations": len(run.curve),
+        "last_evaluation_frames": int(run.curve[-1]["frames"]) if run.curve else None,
+    }
+
+
+def aggregate_runs(summaries: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Across the runs of :func:`run_summary`: mean ± std (``n`` runs) of the held-out and selection means, the
+    worst run (lowest held-out mean), and mean ± std of frames / wall time to the threshold (over the runs that reach
+    it; ``n_reached`` counts them) and to the final checkpoint. ValueError for no runs."""
+    if not summaries:
+        raise ValueError("aggregate_runs needs at least one run, got none")
+    held_out = [s["held_out"]["mean"] for s in summaries]
+    worst = min(summaries, key=lambda s: s["held_out"]["mean"])
+    reached = [s["threshold"] for s in summaries if s["threshold"]["reached"]]
+    return {
+        "n_runs": len(summaries),
+        "held_out": {**mean_std(held_out), "min": min(held_out), "max": max(held_out)},
+        "selection": mean_std([s["selection"]["mean"] for s in summaries]),
+        "worst": {
+            "label": worst["label"],
+            "seed": worst["seed"],
+            "held_out": worst["held_out"]["mean"],
+            "selection": worst["selection"]["mean"],
+        },
+        "threshold": {
+            "n_reached": len(reached),
+            "frames": mean_std([t["frames"] for t in reached]),
+            "wall_time_s": mean_std([t["wall_time_s"] for t in reached]),
+        },
+        "final": {
+            "frames": mean_std([s["final"]["frames"] for s in summaries]),
+            "wall_time_s": mean_std([s["final"]["wall_time_s"] for s in summaries]),
+        },
+    }
+
+
+def _seed_range(seeds: Sequence[int]) -> str:
+    """``10–19`` for consecutive seeds, else ``0, 3, 5``."""
+    seeds = list(seeds)
+    if len(seeds) > 1 and seeds == list(range(seeds[0], seeds[0] + len(seeds))):
+        return f"{seeds[0]}–{seeds[-1]}"
+    return ", ".join(str(s) for s in seeds)
+
+
+def _frames(value: float | None) -> str:
+    return "—" if value is None else f"{value / 1e6:.1f}M"
+
+
+def _minutes(value: float | None) -> str:
+    return "—" if value is None else f"{value / 60:.0f} min"
+
+
+def _score(scores: Mapping[str, float]) -> str:
+    return f"{scores['mean']:.3f} ± {scores['std']:.3f}"
+
+
+def _spread(stats: Mapping[str, float] | None, unit: str, n_runs: int, missing: str) -> str:
+    """``mean ± std`` of frames (``unit="frames"``: ``3.0M ± 1.0M``) or seconds (``"time"``: ``23 ± 7 min``), with
+    ``(n/N runs)`` when only some runs count; ``missing`` when none does."""
+    if stats is None:
+        return missing
+    if unit == "frames":
+        text = f"{_frames(stats['mean'])} ± {_frames(stats['std'])}"
+    else:
+        text = f"{stats['mean'] / 60:.0f} ± {stats['std'] / 60:.0f} min"
+    return text if stats["n"] == n_runs else f"{text} ({stats['n']}/{n_runs} runs)"
+
+
+def markdown_table(
+    summaries: Sequence[Mapping[str, Any]],
+    aggregate: Mapping[str, Any],
+    *,
+    threshold: float,
+    selection_seeds: Sequence[int],
+    held_out_seeds: Sequence[int],
+) -> str:
+    """A markdown table: one row per run (its seeds' mean ± std), then the mean ± std across runs and the worst run."""
+    level = f"{threshold:.3f}"
+    header = [
+        "run",
+        "training seed",
+        f"held out (seeds {_seed_range(held_out_seeds)})",
+        f"selection (seeds {_seed_range(selection_seeds)})",
+        f"frames to {level}",
+        f"time to {level}",
+        "frames to final",
+        "time to final",
+    ]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+
+    def run_cells(s: Mapping[str, Any]) -> list[str]:
+        crossing, final = s["threshold"], s["final"]
+        reached = crossing["reached"]
+        return [
+            _score(s["held_out"]),
+            _score(s["selection"]),
+            _frames(crossing["frames"]) if reached else "not reached",
+            _minutes(crossing["wall_time_s"]) if reached else "not reached",
+            _frames(final["frames"]),
+            _minutes(final["wall_time_s"]),
+        ]
+
+    for s in summaries:
+        seed = "—" if s["seed"] is None else str(s["seed"])
+        lines.append("| " + " | ".join([s["label"], seed, *run_cells(s)]) + " |")
+    n = aggregate["n_runs"]
+    threshold_stats = aggregate["threshold"]
+    mean_row = [
+        f"**mean ± std ({n} runs)**",
+        "",
+        f"**{_score(aggregate['held_out'])}**",
+        _score(aggregate["selection"]),
+        _spread(threshold_stats["frames"], "frames", n, "not reached"),
+        _spread(threshold_stats["wall_time_s"], "time", n, "not reached"),
+        _spread(aggregate["final"]["frames"], "frames", n, "—"),
+        _spread(aggregate["final"]["wall_time_s"], "time", n, "—"),
+    ]
+    lines.append("| " + " | ".join(mean_row) + " |")
+    worst = next(s for s in summaries if s["label"] == aggregate["worst"]["label"])
+    seed = "—" if worst["seed"] is None else str(worst["seed"])
+    lines.append("| " + " | ".join([f"**worst**: {worst['label']}", seed, *run_cells(worst)]) + " |")
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------------------------- the study
+@dataclass
+class SeedStudy:
+    """The result of :func:`seed_study`: its settings and one :class:`RunResult` per run."""
+
+    robot: str
+    protocol: str
+    threshold: float
+    checkpoint: str
+    selection_seeds: tuple[int, ...]
+    held_out_seeds: tuple[int, ...]
+    duration: float
+    runs: list[RunResult]
+
+    def summaries(self) -> list[dict[str, Any]]:
+        return [run_summary(run, self.threshold) for run in self.runs]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Everything, JSON-able: the settings, ``runs`` (:func:`run_summary`, with each learning curve) and
+        ``aggregate`` (:func:`aggregate_runs`)."""
+        summaries = self.summaries()
+        for summary, run in zip(summaries, self.runs):
+            summary["curve"] = [dict(row) for row in run.curve]
+        return {
+            "robot": self.robot,
+            "protocol": self.protocol,
+            "threshold": self.threshold,
+            "checkpoint": self.checkpoint,
+            "selection_seeds": list(self.selection_seeds),
+            "held_out_seeds": list(self.held_out_seeds),
+            "duration": self.duration,
+            "std_ddof": STD_DDOF,
+            "runs": summaries,
+            "aggregate": aggregate_runs(summaries),
+        }
+
+    def caption(self) -> str:
+        return (
+            f"{self.robot}, {self.protocol} ({self.duration:g} s trials, official schedules), {len(self.runs)} "
+            f"training run(s), checkpoint {self.checkpoint}. Scores: mean ± std over the seeds (per run) and of the "
+            f"runs' means (std with ddof {STD_DDOF}). Frames and training wall-clock time to the first training-time "
+            f"evaluation ≥ {self.threshold:.3f}, and to the chosen checkpoint (final)."
+        )
+
+    def markdown(self) -> str:
+        """:meth:`caption` and :func:`markdown_table`."""
+        summaries = self.summaries()
+        table = markdown_table(
+            summaries,
+            aggregate_runs(summaries),
+            threshold=self.threshold,
+            selection_seeds=self.selection_seeds,
+            held_out_seeds=self.held_out_seeds,
+        )
+        return f"{self.caption()}\n\n{table}\n"
+
+    def plot(self, path: str | Path) -> Path:
+        """Every run's training-time learning curve on one plot, the threshold as a dashed line
+        (:func:`~.plots.plot_learning_curve`)."""
+        curves = {f"{run.label} (seed {run.seed})": run.curve for run in self.runs}
+        title = f"{self.robot}, {self.protocol}: {len(self.runs)} training run(s), training-time evaluations"
+        return plot_learning_curve(curves, path, title=title, reference_lines={"threshold": self.threshold})
+
+
+def expand_run_dirs(run_dirs: Sequence[str | Path]) -> list[Path]:
+    """The run dirs, each entry with a glob pattern (``*``, ``?``, ``[``) expanded in sorted order.
+
+    ValueError for no entries, a pattern that matches no directory, a path that is not a directory, or a run dir
+    named twice.
+    """
+    if isinstance(run_dirs, (str, Path)) or not run_dirs:
+        raise ValueError(f"runs must be a non-empty list of run dirs (one per training seed), got {run_dirs!r}")
+    paths: list[Path] = []
+    for entry in run_dirs:
+        text = str(entry)
+        if glob.has_magic(text):
+            matches = sorted(Path(p) for p in glob.glob(text) if Path(p).is_dir())
+            if not matches:
+                raise ValueError(f"the run-dir pattern {text!r} matches no directory")
+            paths.extend(matches)
+        elif not Path(text).is_dir():
+            raise ValueError(f"run dir {text!r} is not a directory (expected a run dir of recipes/train.py)")
+        else:
+            paths.append(Path(text))
+    resolved = [p.resolve() for p in paths]
+    repeated = sorted({str(p) for p in resolved if resolved.count(p) > 1})
+    if repeated:
+        raise ValueError(f"each run dir must be given once, got {repeated} more than once")
+    return paths
+
+
+def _check_threshold(threshold: float) -> float:
+    if isinstance(threshold, bool) or not isinstance(threshold, numbers.Real) or not 0.0 <= threshold <= 1.0:
+        raise ValueError(f"threshold must be a RealAI score in [0, 1], got {threshold!r}")
+    return float(threshold)
+
+
+def _read_run(
+    run_dir: Path, checkpoint: str, robot: str, protocol: str, held_out: tuple[int, ...]
+) -> tuple[dict[str, Any], list[dict[str, float]]]:
+    """The run's checkpoint state and log lineage, every check of :func:`seed_study` made (ValueError naming it)."""
+    if not (run_dir / EVALUATIONS_CSV).is_file():
+        raise ValueError(f"run {run_dir}: no {EVALUATIONS_CSV} (has the run evaluated yet?)")
+    rows = read_evaluation_log(run_dir, required=LOG_COLUMNS)
+    path = run_dir / "checkpoints" / checkpoint
+    if not path.is_file():
+        found = sorted(str(p.relative_to(run_dir / "checkpoints")) for p in (run_dir / "checkpoints").rglob("*.pt"))
+        raise ValueError(f"run {run_dir}: no checkpoint checkpoints/{checkpoint}; it has {found}")
+    state = load_checkpoint(path)
+    config = state["config"]
+    bundle_robot = state["policy"]["robot"]
+    if bundle_robot != robot:
+        raise ValueError(f"run {run_dir}: {path.name} holds a {bundle_robot} policy, the study's robot is {robot!r}")
+    eval_cfg = config.get("eval", {})
+    if eval_cfg.get("kind") != "realai":
+        raise ValueError(
+            f"run {run_dir}: its evaluations.csv holds eval.kind={eval_cfg.get('kind')!r} scores; "
+            "the study times runs to a RealAI score and needs eval.kind='realai'"
+        )
+    if eval_cfg.get("protocol") != protocol:
+        raise ValueError(
+            f"run {run_dir} was evaluated under eval.protocol={eval_cfg.get('protocol')!r} during training; "
+            f"the study's protocol is {protocol!r} (its threshold is a score of that protocol)"
+        )
+    chosen_on = sorted(set(int(s) for s in eval_cfg.get("seeds", ())) & set(held_out))
+    if chosen_on:
+        raise ValueError(
+            f"run {run_dir} chose its checkpoints on eval.seeds {list(eval_cfg.get('seeds'))}, which include the "
+            f"held-out seeds {chosen_on}; held-out seeds must never be chosen on"
+        )
+    return state, evaluation_lineage(rows)
+
+
+def seed_study(
+    run_dirs: Sequence[str | Path],
+    robot: str,
+    *,
+    threshold: float,
+    checkpoint: str = "best.pt",
+    protocol: str = "sim_2025",
+    selection_seeds: Sequence[int] | int = 10,
+    held_out_seeds: Sequence[int] | int = tuple(range(10, 20)),
+    duration: float | None = None,
+    device: str | None = None,
+    progress: bool = False,
+    report: Callable[[str], None] | None = None,
+) -> SeedStudy:
+    """Read and score each run of ``run_dirs`` (one per training seed; glob patterns expand,
+    :func:`expand_run_dirs`), as the module docstring says.
+
+    ``checkpoint`` is a path under ``<run dir>/checkpoints/`` (``best.pt``, ``last.pt``, ``kept/<name>.pt``).
+    ``threshold`` is the RealAI score the runs are timed to (``configs/seed_study.yaml`` holds the report's levels
+    per robot). Each checkpoint is scored under
+    ``protocol`` (official schedules, ``duration`` s trials, default the protocol's) on ``selection_seeds`` and on
+    ``held_out_seeds``, one batched evaluation each. ``report`` (e.g. ``print``) gets a line per run as it finishes.
+
+    Every input is checked before the first evaluation: the robot, the protocol, the seed sets (disjoint), the
+    threshold, and each run (a directory with ``evaluations.csv`` and the checkpoint, the study's robot, training-time
+    evaluations of ``eval.kind=realai`` under ``protocol`` on seeds outside the held-out set); a bad one is a
+    ValueError naming it and what is allowed.
+    """
+    robot = check_robot(robot)
+    protocol_name = get_protocol(protocol).name
+    selection, held_out = check_seed_sets(selection_seeds, held_out_seeds)
+    threshold = _check_threshold(threshold)
+    if duration is None:
+        duration = get_protocol(protocol_name).t_final
+    is_number = isinstance(duration, numbers.Real) and not isinstance(duration, bool)
+    if not (is_number and math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be a number of seconds > 0 (or None: the protocol's), got {duration!r}")
+    duration = float(duration)
+    if not isinstance(checkpoint, str) or not checkpoint.endswith(".pt") or Path(checkpoint).is_absolute():
+        raise ValueError(f"checkpoint must be a *.pt path under <run dir>/checkpoints/ (best.pt), got {checkpoint!r}")
+    paths = expand_run_dirs(run_dirs)
+    loaded = [(path, *_read_run(path, checkpoint, robot, protocol_name, held_out)) for path in paths]
+    names = [path.resolve().name for path in paths]
+    labels = names if len(set(names)) == len(names) else [str(path) for path in paths]
+
+    runs = []
+    for label, (path, state, curve) in zip(labels, loaded):
+        scores = {}
+        for name, seeds in (("selection", selection), ("held_out", held_out)):
+            result = evaluate(
+                state["policy"], robot, seeds, protocol=protocol_name, duration=duration, device=device,
+                progress=progress,
+            )
+            n_nonfinite = int(np.count_nonzero(~np.isnan(result.nonfinite_time)))
+            scores[name] = SeedScores(seeds, tuple(float(s) for s in result.score), n_nonfinite)
+        config = state["config"]
+        eval_cfg = config.get("eval", {})
+        wall_time = state.get("wall_time_s")
+        run = RunResult(
+            label=label,
+            run_dir=str(path),
+            checkpoint=str(path / "checkpoints" / checkpoint),
+            seed=None if config.get("seed") is None else int(config["seed"]),
+            frames=int(state["frames"]),
+            iteration=int(state["iteration"]),
+            wall_time_s=None if wall_time is None else float(wall_time),
+            training_score=None if state.get("best_score") is None else float(state["best_score"]),
+            curve=curve,
+            training_eval={
+                "protocol": eval_cfg.get("protocol"),
+                "seeds": [int(s) for s in eval_cfg.get("seeds", ())],
+                "duration": eval_cfg.get("duration"),
+            },
+            selection=scores["selection"],
+            held_out=scores["held_out"],
+        )
+        runs.append(run)
+        if report is not None:
+            report(
+                f"{label} (seed {run.seed}, {checkpoint} at {run.frames / 1e6:.1f}M frames): held out "
+                f"{run.held_out.mean:.3f} ± {run.held_out.std:.3f}, selection {run.selection.mean:.3f} ± "
+                f"{run.selection.std:.3f}"
+            )
+    return SeedStudy(robot, protocol_name, threshold, checkpoint, selection, held_out, duration, runs)
