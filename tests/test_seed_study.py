@@ -23,6 +23,7 @@ from areapo_torchrl.evaluation.seed_study import (
     aggregate_runs,
     check_seed_sets,
     evaluation_lineage,
+    expand_run_dirs,
     first_reaching,
     markdown_table,
     run_summary,
@@ -58,6 +59,18 @@ def test_seed_sets_must_be_disjoint_and_without_repeats():
         check_seed_sets(3, [2, 10])
     with pytest.raises(ValueError, match=r"held_out_seeds must not repeat a seed, got \[10, 10\]"):
         check_seed_sets(3, [10, 10])
+
+
+def test_run_dirs_expand_patterns_sorted_and_are_named_once(tmp_path):
+    for name in ("run_seed1", "run_seed0", "other"):
+        (tmp_path / name).mkdir()
+    assert expand_run_dirs(f"{tmp_path}/run_seed*") == [tmp_path / "run_seed0", tmp_path / "run_seed1"]
+    other, seed1 = tmp_path / "other", tmp_path / "run_seed1"
+    assert expand_run_dirs([other, f"{tmp_path}/run_seed[1]"]) == [other, seed1]
+    with pytest.raises(ValueError, match=r"given once, got \['.*run_seed0'\] more than once"):
+        expand_run_dirs([f"{tmp_path}/run_seed*", tmp_path / "run_seed0"])
+    with pytest.raises(ValueError, match="is not a directory"):
+        expand_run_dirs([tmp_path / "missing"])
 
 
 def _run(label: str, seed: int, held_out, curve, frames: int, wall_time_s: float | None) -> RunResult:

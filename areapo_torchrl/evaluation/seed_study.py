@@ -378,18 +378,20 @@ class SeedStudy:
         return plot_learning_curve(curves, path, title=title, reference_lines={"threshold": self.threshold})
 
 
-def expand_run_dirs(run_dirs: Sequence[str | Path]) -> list[Path]:
-    """The run dirs, each entry with a glob pattern (``*``, ``?``, ``[``) expanded in sorted order.
+def expand_run_dirs(run_dirs: Sequence[str | Path] | str | Path) -> list[Path]:
+    """The run dirs (a list, or one path or pattern), each entry with a glob pattern (``*``, ``?``, ``[``) expanded to
+    the directories it matches, in sorted order.
 
     ValueError for no entries, a pattern that matches no directory, a path that is not a directory, or a run dir
     named twice.
     """
-    if isinstance(run_dirs, (str, Path)) or not run_dirs:
+    entries = [run_dirs] if isinstance(run_dirs, (str, Path)) else run_dirs
+    if not entries or not all(isinstance(entry, (str, Path)) for entry in entries):
         raise ValueError(f"runs must be a non-empty list of run dirs (one per training seed), got {run_dirs!r}")
     paths: list[Path] = []
-    for entry in run_dirs:
+    for entry in entries:
         text = str(entry)
-        if glob.has_magic(text):
+        if any(char in text for char in "*?["):
             matches = sorted(Path(p) for p in glob.glob(text) if Path(p).is_dir())
             if not matches:
                 raise ValueError(f"the run-dir pattern {text!r} matches no directory")
