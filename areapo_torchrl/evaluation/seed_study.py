@@ -450,7 +450,7 @@ def _read_run(
 
 
 def seed_study(
-    run_dirs: Sequence[str | Path],
+    run_dirs: Sequence[str | Path] | str | Path,
     robot: str,
     *,
     threshold: float,
