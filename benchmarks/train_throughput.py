@@ -1,6 +1,7 @@
 """Training throughput of the recipe's own loop against a bare-torch bound doing the same SGD work.
 
     python benchmarks/train_throughput.py [--iterations 3] [--rounds 3] [--warmup 1] [--threads N] [--profile]
+        [--override KEY=VALUE ...]   # e.g. --override +experiment=acrobot_hardware --override env.compile_dynamics=true
 
 1. The recipe: ``areapo_torchrl.training.loop.train()`` (what ``recipes/train.py`` runs) with the report's shapes
    (64 envs × 128 steps, 6 epochs, minibatch 1024, networks 256/512), no logger, no evaluation, for
@@ -11,6 +12,9 @@
    ``CriticNetwork``, 6 epochs × 8 minibatches of 1024 from a random permutation of 8192 stored samples, the
    squashed-Gaussian log-prob, clipped surrogate, normalised advantage, both critic MSEs, backward, grad-norm
    clip, (fused) Adam. ``bound_frames_per_s`` = 8192 / (median time of one such iteration).
+
+``--override`` adds hydra overrides to the recipe's config (another env, robot or algo preset); the bound then takes
+the observation and action sizes of that config's env, so the ratio stays like for like.
 
 Recipe and bound run in alternating rounds (``--rounds``) and report medians, because the 2-core machine is
 shared: a busy neighbour slows single iterations several-fold. ``wall_frames_per_s`` includes the set-up.
@@ -32,6 +36,7 @@ import resource
 import statistics
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import torch
@@ -43,10 +48,11 @@ FRAMES_PER_BATCH = 64 * 128
 EPOCHS, MINIBATCH = 6, 1024
 
 
-def recipe_config(iterations: int, device: str):
+def recipe_config(iterations: int, device: str, extra: Sequence[str] = ()):
     from hydra import compose, initialize_config_dir
 
     overrides = [
+        *extra,
         f"algo.total_frames={iterations * FRAMES_PER_BATCH}",
         "logger=none",
         "progress_bar=false",
@@ -59,9 +65,17 @@ def recipe_config(iterations: int, device: str):
         return compose("train", overrides=overrides)
 
 
-def run_recipe(iterations: int, warmup: int, device: str) -> dict[str, list[float]]:
+def env_sizes(extra: Sequence[str]) -> tuple[int, int]:
+    """Observation and action sizes of the recipe's env under the overrides ``extra``."""
+    from areapo_torchrl.training.builders import make_env
+
+    env = make_env(recipe_config(1, "cpu", extra), num_envs=1)
+    return env.observation_spec["observation"].shape[-1], env.action_spec.shape[-1]
+
+
+def run_recipe(iterations: int, warmup: int, device: str, extra: Sequence[str] = ()) -> dict[str, list[float]]:
     """Per post-warm-up iteration: total, collect and update seconds; plus the wall time of ``train()``."""
-    cfg = recipe_config(warmup + iterations, device)
+    cfg = recipe_config(warmup + iterations, device, extra)
     with tempfile.TemporaryDirectory() as run_dir:
         start = time.perf_counter()
         result = train(cfg, run_dir=run_dir)
@@ -83,18 +97,18 @@ def squashed_log_prob(loc: torch.Tensor, scale: torch.Tensor, action: torch.Tens
     return log_prob.sum(-1)
 
 
-def run_bound(iterations: int, warmup: int, device: str) -> list[float]:
+def run_bound(iterations: int, warmup: int, device: str, obs_dim: int = 4, action_dim: int = 1) -> list[float]:
     """Seconds of each post-warm-up bare-torch iteration (6 epochs × 8 minibatches of 1024)."""
     from areapo_torchrl.modules.networks import CriticNetwork, PolicyNetwork
 
     torch.manual_seed(0)
     dev = torch.device(device)
-    policy, critic = PolicyNetwork(4).to(dev), CriticNetwork(4).to(dev)
+    policy, critic = PolicyNetwork(obs_dim, action_dim).to(dev), CriticNetwork(obs_dim).to(dev)
     params = [*policy.parameters(), *critic.parameters()]
     optimizer = torch.optim.Adam(params, lr=5e-4, eps=1e-5, fused=True)  # as the recipe's make_optimizer
     n = FRAMES_PER_BATCH
-    obs = torch.randn(n, 4, device=dev)
-    action = torch.rand(n, 1, device=dev) * 1.8 - 0.9
+    obs = torch.randn(n, obs_dim, device=dev)
+    action = torch.rand(n, action_dim, device=dev) * 1.8 - 0.9
     with torch.no_grad():
         loc, scale = policy(obs)
         old_log_prob = squashed_log_prob(loc, scale, action)
@@ -129,11 +143,11 @@ def run_bound(iterations: int, warmup: int, device: str) -> list[float]:
     return times[warmup:]
 
 
-def profile_recipe(device: str, top: int) -> None:
+def profile_recipe(device: str, top: int, extra: Sequence[str] = ()) -> None:
     import cProfile
     import pstats
 
-    cfg = recipe_config(3, device)
+    cfg = recipe_config(3, device, extra)
     with tempfile.TemporaryDirectory() as run_dir:
         profiler = cProfile.Profile()
         profiler.enable()
@@ -152,20 +166,24 @@ def main() -> None:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--profile", action="store_true", help="print a cProfile of 3 recipe iterations")
     parser.add_argument("--top", type=int, default=25)
+    parser.add_argument(
+        "--override", action="append", default=[], metavar="KEY=VALUE", help="a hydra override of the recipe's config"
+    )
     args = parser.parse_args()
     os.environ.setdefault("WANDB_MODE", "offline")
     if args.threads is not None:
         torch.set_num_threads(args.threads)
     if args.profile:
-        profile_recipe(args.device, args.top)
+        profile_recipe(args.device, args.top, args.override)
         return
     # alternate recipe and bound rounds so that both see the same (shared, noisy) machine
     recipe: dict[str, list[float]] = {"iteration": [], "collect": [], "update": [], "wall": []}
     bound: list[float] = []
+    obs_dim, action_dim = env_sizes(args.override)
     for _ in range(args.rounds):
-        for key, values in run_recipe(args.iterations, args.warmup, args.device).items():
+        for key, values in run_recipe(args.iterations, args.warmup, args.device, args.override).items():
             recipe[key] += values
-        bound += run_bound(args.iterations, args.warmup, args.device)
+        bound += run_bound(args.iterations, args.warmup, args.device, obs_dim, action_dim)
     median = statistics.median
     frames_per_s = FRAMES_PER_BATCH / median(recipe["iteration"])
     bound_frames_per_s = FRAMES_PER_BATCH / median(bound)
@@ -183,6 +201,7 @@ def main() -> None:
         "threads": torch.get_num_threads(),
         "iterations": args.iterations * args.rounds,
         "device": args.device,
+        "overrides": args.override,
     }
     print(
         f"recipe {frames_per_s:,.0f} frames/s, bound {bound_frames_per_s:,.0f} frames/s: ratio {report['ratio']:.2f} "

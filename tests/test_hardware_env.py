@@ -224,3 +224,10 @@ def test_the_one_command_hardware_experiment_is_the_three_presets_with_the_hardw
     assert preset == spelled
     annealed = {"kind": "cosine", "start": 5e-4, "end": 5e-5, "begin": 20_000_000, "until": 40_000_000}
     assert preset["algo"]["lr"] == annealed and preset["algo"]["total_frames"] == 40_000_000
+
+
+def test_env_compile_dynamics_reaches_the_training_env():
+    cfg = validate_config(compose_config(["+experiment=acrobot_hardware", "env.compile_dynamics=true"]))
+    assert env_kwargs(cfg)["compile_dynamics"] is True
+    assert make_env(cfg, num_envs=2).base_env.compile_dynamics  # compiled at its first step
+    assert env_kwargs(validate_config(compose_config(["+experiment=acrobot_hardware"])))["compile_dynamics"] is False

@@ -214,6 +214,7 @@ def test_iros2024_preset_follows_the_released_checkpoints():
         ("env.reward.uptime_bonus=-1", "env.reward.uptime_bonus"),
         ("env.reward.uptime_height=1.0", "env.reward.uptime_height"),
         ("env.encoding=polar", "env.encoding"),
+        ("env.compile_dynamics=3", "env.compile_dynamics"),
         ("env.reset_std=-1", "env.reset_std"),
         ("robot.name=cartpole", "robot.name"),
         ("collector.num_workers=3", "collector.num_workers"),

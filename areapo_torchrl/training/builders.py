@@ -49,7 +49,7 @@ def env_kwargs(cfg: DictConfig) -> dict[str, Any]:
     (plain types, so they pickle into collector worker processes). The plant is ``env.plant``, or the robot's
     (``robot.plant``) where that is null; fields newer than a config (``env.plant``, ``env.substeps``,
     ``env.passive_torque_limit``, ``env.velocity_limit``, ``env.randomization``, ``env.observation_noise``,
-    ``env.action_delay``) take the values that reproduce the env before them."""
+    ``env.action_delay``, ``env.compile_dynamics``) take the values that reproduce the env before them."""
     env = cfg.env
     reset_std = OmegaConf.to_container(env.reset_std) if OmegaConf.is_list(env.reset_std) else float(env.reset_std)
     limit = env.get("velocity_limit") or {}
@@ -84,6 +84,7 @@ def env_kwargs(cfg: DictConfig) -> dict[str, Any]:
         "obs_norm_eps": float(env.obs_norm_eps),
         "obs_norm_clip": float(env.obs_norm_clip),
         "device": cfg.device.name,
+        "compile_dynamics": bool(env.get("compile_dynamics", False)),
     }
 
 

@@ -230,6 +230,7 @@ def validate_config(cfg: DictConfig) -> DictConfig:
     c.non_negative("env.observation_noise.velocity_std")
     c.non_negative_int("env.action_delay")
     c.boolean("env.normalize_observations")
+    c.boolean("env.compile_dynamics")
     c.positive("env.obs_norm_eps")
     c.positive("env.obs_norm_clip")
 

@@ -42,3 +42,5 @@ max_velocity: 30.0        # velocity normalisation v_max [rad/s]: the v3 (ICRA 2
 normalize_observations: true   # running mean/var normalisation of the observation (SB3 VecNormalize; docs/algorithm.md#observation-normalisation)
 obs_norm_eps: 1.0e-8      # VecNormalize epsilon
 obs_norm_clip: 10.0       # VecNormalize clip
+compile_dynamics: false   # the plant step as one torch.compile kernel (inductor: needs a C++ compiler; compiles at the
+                          #   first step). The same maths fused, so results change at float rounding (docs/env_speed.md)
