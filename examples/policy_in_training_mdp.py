@@ -20,6 +20,9 @@ Two cheap diagnostics (docs/results.md, "Why the report's configuration lags on 
    so the slope of the critic's differences on the simulated ones is near 1; a training step 5 times shorter, or
    reward weights of another scale, move it far from 1.
 
+3. **The seam**: the torque at the upright for q2 just below and above 0, where the ``realaigym`` angle encoding
+   jumps (:func:`seam_torques`).
+
 Example (from the project root)::
 
     python examples/policy_in_training_mdp.py --robot acrobot \\
@@ -48,7 +51,7 @@ from areapo_torchrl.modules.networks import CriticNetwork
 from areapo_torchrl.training.builders import env_kwargs
 from areapo_torchrl.transforms.functional import encode_observation
 
-__all__ = ["CriticCheck", "MDPProbe", "critic_check", "load_critic", "probe", "training_mdp"]
+__all__ = ["CriticCheck", "MDPProbe", "critic_check", "load_critic", "probe", "seam_torques", "training_mdp"]
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 #: start states (q1, q2, q̇1, q̇2) of the critic check; the first is the reference (hanging at rest)
@@ -60,6 +63,8 @@ START_STATES = (
     (1.0, -2.0, 3.0, -4.0),
     (-2.5, 1.5, -5.0, 6.0),
 )
+#: q2 offsets [rad] around the upright of :func:`seam_torques`
+SEAM_OFFSETS = (-0.05, -0.01, -1e-4, 1e-4, 0.01, 0.05)
 
 
 def training_mdp(robot: str, overrides: Sequence[str] = (), *, num_envs: int, seed: int = 0):
@@ -214,6 +219,15 @@ def critic_check(
     )
 
 
+@torch.no_grad()
+def seam_torques(controller: PolicyController, offsets: Sequence[float] = SEAM_OFFSETS) -> list[float]:
+    """The deterministic torque on the actuated joint at the upright q1 = π, q̇ = 0, with q2 = each offset: the
+    ``realaigym`` encoding jumps from −1 to +1 at q2 = 0, so a policy that has not learned to bridge the jump shows a
+    step there (a sign(q2) law) instead of a continuous feedback."""
+    states = torch.tensor([[math.pi, d, 0.0, 0.0] for d in offsets], dtype=torch.float64)
+    return controller(states)[:, controller.torque_limits.argmax()].tolist()
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--robot", required=True, choices=("acrobot", "pendubot"))
@@ -245,6 +259,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     if controller.normalize:
         print(f"  the policy's normalisation statistics: mean {np.round(controller.obs_mean.numpy(), 4).tolist()}, "
               f"var {np.round(controller.obs_var.numpy(), 4).tolist()}")
+    torques = ", ".join(f"{d:+g}: {t:.3f}" for d, t in zip(SEAM_OFFSETS, seam_torques(controller)))
+    print(f"  torque [N m] at the upright across q2 = 0 (q2 offset: torque): {torques}")
     if args.critic:
         critic = load_critic(args.policy, controller.network.obs_dim)
         if critic is None:
