@@ -83,9 +83,10 @@ def run(cfg: DictConfig) -> int:
     stem = output.with_suffix("")
     result.write_csv(f"{stem}.csv")
     result.plot(f"{stem}.png")
+    Path(f"{stem}.md").write_text(result.table(markdown=True) + "\n")
     print(result.table())
     print("wall time [s]: " + ", ".join(f"{k} {v:.0f}" for k, v in result.wall_time.items()))
-    print(f"results: {output}, {stem}.csv, {stem}.png")
+    print(f"results: {output}, {stem}.csv, {stem}.png, {stem}.md")
     bad = [r for r in result.rows if r["nonfinite_time"] is not None]
     if bad:
         cells = sorted({(r["policy"], r["perturbation"], r["seed"]) for r in bad})

@@ -170,6 +170,8 @@ def test_recipe_writes_json_csv_and_plot(tmp_path):
     assert set(summary["overview"]["LQR"]) == {"nominal", "mean", "mean_drop", "worst", "n_nonfinite"}
     assert len((tmp_path / "out" / "rb.csv").read_text().splitlines()) == 1 + 2 * len(names)
     assert (tmp_path / "out" / "rb.png").stat().st_size > 5000
+    table = (tmp_path / "out" / "rb.md").read_text().splitlines()
+    assert table[0] == "| perturbation | nothing | LQR |" and len(table) == 2 + len(names) + 3
 
 
 def test_recipe_refuses_bad_ranges_before_running(tmp_path, capsys):
