@@ -101,3 +101,27 @@ def test_the_checks_pass_on_the_released_v3_policy_as_a_stand_in(robot, released
     assert robot in available_pretrained()
     _check_file_holds_a_bundle(robot)
     _check_beats_the_zero_controller(robot)
+
+
+# ---------------------------------------------------------------- hardware stage: pretrained:<robot>-hardware
+HARDWARE_LIMITS = {"acrobot": [0.5, 6.0], "pendubot": [6.0, 0.5]}
+
+
+@pytest.mark.parametrize("robot", AI_OLYMPICS_ROBOTS)
+def test_shipped_hardware_policy_drives_both_joints_and_reproduces_its_hardware_scores(robot):
+    """``pretrained:<robot>-hardware``: a two-output bundle (the passive joint's motor up to 0.5 N m) trained on the
+    hardware plant; its file records the hardware-protocol scores of seeds 0-9, and seeds 0-1 reproduce them."""
+    name = f"{robot}-hardware"
+    if name not in available_pretrained():
+        pytest.skip(f"no pretrained:{name} policy is shipped yet")
+    shipped = torch.load(controllers.PRETRAINED_DIR / f"{name}.pt", map_location="cpu", weights_only=True)
+    bundle = validate_policy_bundle(shipped["policy"], source=name)
+    assert bundle["robot"] == robot and list(bundle["torque_limits"]) == HARDWARE_LIMITS[robot]
+    config = shipped["training"]["config"]
+    assert config["env"]["name"] == "hardware2025" and config["eval"]["protocol"] == "hardware_2025"
+    record = shipped["evaluation"]
+    assert record["protocol"] == "hardware_2025" and record["seeds"] == list(range(10))
+    scores = evaluate(f"pretrained:{name}", robot, seeds=SEEDS, protocol="hardware_2025").score
+    for seed, score in zip(SEEDS, scores):
+        assert float(score) == pytest.approx(record["scores"][seed], abs=RECORDED_SCORE_TOLERANCE), f"seed {seed}"
+    assert float(scores.mean()) > MIN_SCORE  # the simulation-stage policies score 0.08 / 0.17 on this protocol
