@@ -11,7 +11,6 @@ seeds, ...), 3 a trial reached a non-finite state (the results are still written
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import hydra
@@ -27,15 +26,8 @@ from areapo_torchrl.evaluation import (
 )
 from areapo_torchrl.evaluation.animation import animate_trial
 from areapo_torchrl.evaluation.plots import plot_scores, plot_timeseries
+from areapo_torchrl.evaluation.recipe_cli import EXIT_BAD_INPUT, EXIT_NONFINITE, exit_with, fail
 from areapo_torchrl.evaluation.schedule import check_seeds
-
-EXIT_BAD_INPUT = 2
-EXIT_NONFINITE = 3
-
-
-def _fail(message: str, code: int) -> int:
-    print(f"error: {message}", file=sys.stderr)
-    return code
 
 
 def _policy_label(spec: str) -> str:
@@ -65,7 +57,7 @@ def run(cfg: DictConfig) -> int:
         device = None if cfg.device is None else torch.device(cfg.device)
         controller = load_controller(cfg.policy, robot, device=device, plant=protocol.plant)
     except (ValueError, TypeError, RuntimeError) as error:
-        return _fail(str(error), EXIT_BAD_INPUT)
+        return fail(str(error), EXIT_BAD_INPUT)
     if cfg.threads is not None:
         torch.set_num_threads(int(cfg.threads))
     output = Path(cfg.output)
@@ -88,7 +80,7 @@ def run(cfg: DictConfig) -> int:
             **_backend(cfg),
         )
     except (ValueError, ImportError) as error:  # ImportError: backend=ray without the 'distributed' extra
-        return _fail(str(error), EXIT_BAD_INPUT)
+        return fail(str(error), EXIT_BAD_INPUT)
     summary = result.to_dict()
     summary["controller"] = str(cfg.policy)
     summary["schedule"] = str(cfg.schedule)
@@ -138,15 +130,13 @@ def run(cfg: DictConfig) -> int:
             print(f"animation: {gif}")
     if not result.all_finite:
         bad = [seeds[i] for i in range(n_trials) if result.trials()[i]["nonfinite_time"] is not None]
-        return _fail(f"non-finite states in the trials of seeds {bad}; results written to {output}", EXIT_NONFINITE)
+        return fail(f"non-finite states in the trials of seeds {bad}; results written to {output}", EXIT_NONFINITE)
     return 0
 
 
 @hydra.main(version_base=None, config_path="../configs", config_name="evaluate")
 def main(cfg: DictConfig) -> None:
-    code = run(cfg)
-    if code:
-        sys.exit(code)
+    exit_with(run(cfg))
 
 
 if __name__ == "__main__":

@@ -13,7 +13,6 @@ the score keep the protocol's nominal model (``configs/robustness.yaml``, docs/h
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import hydra
@@ -21,16 +20,9 @@ import torch
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from areapo_torchrl.evaluation import check_robot, get_protocol, load_controller
+from areapo_torchrl.evaluation.recipe_cli import EXIT_BAD_INPUT, EXIT_NONFINITE, exit_with, fail
 from areapo_torchrl.evaluation.robustness import PerturbationRanges, evaluate_robustness, perturbation_set
 from areapo_torchrl.evaluation.schedule import check_seeds
-
-EXIT_BAD_INPUT = 2
-EXIT_NONFINITE = 3
-
-
-def _fail(message: str, code: int) -> int:
-    print(f"error: {message}", file=sys.stderr)
-    return code
 
 
 def _label(spec: str) -> str:
@@ -66,7 +58,7 @@ def run(cfg: DictConfig) -> int:
         policies = dict(zip(labels, (str(s) for s in specs)))
         controllers = {k: load_controller(v, robot, plant=protocol.plant) for k, v in policies.items()}
     except (ValueError, TypeError, RuntimeError) as error:
-        return _fail(str(error), EXIT_BAD_INPUT)
+        return fail(str(error), EXIT_BAD_INPUT)
     if cfg.threads is not None:
         torch.set_num_threads(int(cfg.threads))
     output = Path(cfg.output)
@@ -90,15 +82,13 @@ def run(cfg: DictConfig) -> int:
     bad = [r for r in result.rows if r["nonfinite_time"] is not None]
     if bad:
         cells = sorted({(r["policy"], r["perturbation"], r["seed"]) for r in bad})
-        return _fail(f"non-finite states in {len(bad)} trial(s) {cells}; results written to {output}", EXIT_NONFINITE)
+        return fail(f"non-finite states in {len(bad)} trial(s) {cells}; results written to {output}", EXIT_NONFINITE)
     return 0
 
 
 @hydra.main(version_base=None, config_path="../configs", config_name="robustness")
 def main(cfg: DictConfig) -> None:
-    code = run(cfg)
-    if code:
-        sys.exit(code)
+    exit_with(run(cfg))
 
 
 if __name__ == "__main__":

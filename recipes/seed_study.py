@@ -13,7 +13,6 @@ an unknown protocol, ...: nothing is evaluated), 3 a trial reached a non-finite 
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import hydra
@@ -21,15 +20,8 @@ import torch
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from areapo_torchrl.evaluation import check_robot, get_protocol
+from areapo_torchrl.evaluation.recipe_cli import EXIT_BAD_INPUT, EXIT_NONFINITE, exit_with, fail
 from areapo_torchrl.evaluation.seed_study import seed_study
-
-EXIT_BAD_INPUT = 2
-EXIT_NONFINITE = 3
-
-
-def _fail(message: str, code: int) -> int:
-    print(f"error: {message}", file=sys.stderr)
-    return code
 
 
 def _seeds(value):
@@ -49,7 +41,7 @@ def _threshold(cfg: DictConfig, robot: str, protocol: str) -> float:
 def run(cfg: DictConfig) -> int:
     """The recipe; returns the exit status."""
     if OmegaConf.is_missing(cfg, "runs"):
-        return _fail("runs is required: runs=[RUN_DIR,...] (one run dir of recipes/train.py per training seed)",
+        return fail("runs is required: runs=[RUN_DIR,...] (one run dir of recipes/train.py per training seed)",
                      EXIT_BAD_INPUT)
     runs = OmegaConf.to_container(cfg.runs) if isinstance(cfg.runs, ListConfig) else cfg.runs
     if cfg.threads is not None:
@@ -71,7 +63,7 @@ def run(cfg: DictConfig) -> int:
             report=print,
         )
     except (ValueError, TypeError) as error:  # CheckpointError is a ValueError
-        return _fail(str(error), EXIT_BAD_INPUT)
+        return fail(str(error), EXIT_BAD_INPUT)
     output = Path(cfg.output)
     output.parent.mkdir(parents=True, exist_ok=True)
     stem = output.with_suffix("")
@@ -90,16 +82,14 @@ def run(cfg: DictConfig) -> int:
         if run[name]["n_nonfinite"]
     ]
     if bad:
-        return _fail(f"non-finite states in trials (run, seed set, trials): {bad}; results written to {output}",
+        return fail(f"non-finite states in trials (run, seed set, trials): {bad}; results written to {output}",
                      EXIT_NONFINITE)
     return 0
 
 
 @hydra.main(version_base=None, config_path="../configs", config_name="seed_study")
 def main(cfg: DictConfig) -> None:
-    code = run(cfg)
-    if code:
-        sys.exit(code)
+    exit_with(run(cfg))
 
 
 if __name__ == "__main__":

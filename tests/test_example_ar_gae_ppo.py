@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import re
-import sys
 from pathlib import Path
 
 import pytest
@@ -17,14 +15,9 @@ README_SECTION = "### Average-reward GAE in your torchrl PPO"
 
 
 @pytest.fixture(scope="module")
-def example():
+def example(load_script):
     pytest.importorskip("gymnasium")
-    spec = importlib.util.spec_from_file_location("ar_gae_ppo_example", EXAMPLE)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up there
-    spec.loader.exec_module(module)
-    yield module
-    del sys.modules[spec.name]
+    return load_script(EXAMPLE, "ar_gae_ppo_example")
 
 
 def test_average_reward_gae_ppo_improves_the_pendulum(example):

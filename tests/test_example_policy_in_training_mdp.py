@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import pytest
@@ -15,13 +13,8 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "policy_in_training
 
 
 @pytest.fixture(scope="module")
-def example():
-    spec = importlib.util.spec_from_file_location("policy_in_training_mdp_example", EXAMPLE)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up there
-    spec.loader.exec_module(module)
-    yield module
-    del sys.modules[spec.name]
+def example(load_script):
+    return load_script(EXAMPLE, "policy_in_training_mdp_example")
 
 
 def test_released_acrobot_stays_up_in_the_training_mdp_and_its_critic_fits_its_step_and_reward(example, reference_dir):
