@@ -200,3 +200,17 @@ def test_a_resumed_run_follows_its_checkpoints_schedules_and_a_fine_tune_starts_
     longer.init_from = "x.pt"
     fine_tune = run_schedules(longer, {"frames": 4096})
     assert (fine_tune.schedules["algo.lr"].begin, fine_tune.schedules["algo.lr"].until) == (4096, 16384)
+
+
+def test_extending_a_schedule_checks_every_trained_batch_and_only_the_lr_and_tau():
+    cfg = _config(["algo.total_frames=8192"])
+    saved = RunSchedules.from_config(cfg)  # constant lr 5e-4, tau 1.5
+    steps = "algo.lr={kind:steps,values:[5e-4,1e-4],at:[4096]}"
+    later = RunSchedules.from_config(_config(["algo.total_frames=8192", steps]))
+    extended = saved.extended_by(later, ["algo.lr"], trained_frames=4096, frames_per_batch=1024)
+    assert [extended.values(f)["algo.lr"] for f in (0, 3072, 4096)] == [5e-4, 5e-4, 1e-4]
+    # with 5 batches trained (the last one from frame 4096) the switch at 4096 is in the past: refused
+    with pytest.raises(ValueError, match=r"algo\.lr .*gives 0\.0001 at frame 4096, where the checkpoint's run used"):
+        saved.extended_by(later, ["algo.lr"], trained_frames=5120, frames_per_batch=1024)
+    with pytest.raises(ValueError, match=r"only the schedules of \['algo\.lr', 'algo\.tau'\].*env\.p_trunc"):
+        saved.extended_by(saved, ["env.p_trunc"], trained_frames=0, frames_per_batch=1024)
