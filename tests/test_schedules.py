@@ -12,7 +12,13 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from areapo_torchrl.training.builders import make_actor_critic, make_env, make_estimator, make_loss, make_optimizer
-from areapo_torchrl.training.scheduled_values import RunSchedules, build_value, run_schedules
+from areapo_torchrl.training.scheduled_values import (
+    RESUME_MAY_EXTEND,
+    RunSchedules,
+    build_value,
+    resume_may_extend,
+    run_schedules,
+)
 from areapo_torchrl.training.schedules import ScheduleError, parse_schedule, schedule_problems
 from areapo_torchrl.transforms import BernoulliTruncation, QuadraticCostReward, UptimeBonus
 
@@ -194,6 +200,8 @@ def test_a_resumed_run_follows_its_checkpoints_schedules_and_a_fine_tune_starts_
     longer.resume = "x.pt"
     resumed = run_schedules(longer, {"frames": 4096, "schedules": saved, "config": OmegaConf.to_container(cfg)})
     assert resumed.schedules["algo.lr"].until == 8192  # resume (with more frames): the checkpoint's schedule
+    assert resume_may_extend({"frames": 4096, "schedules": saved}) == RESUME_MAY_EXTEND == ("algo.lr", "algo.tau")
+    assert resume_may_extend({"frames": 4096}) == ()  # before schedules: constants, nothing to extend
     old = run_schedules(longer, {"frames": 4096})  # a checkpoint from before schedules: the config's, from frame 0
     assert (old.schedules["algo.lr"].begin, old.schedules["algo.lr"].until) == (0, 16384)
     longer.resume = None

@@ -56,7 +56,7 @@ from areapo_torchrl.training.runtime import (
     resume_command,
     seed_everything,
 )
-from areapo_torchrl.training.scheduled_values import RESUME_MAY_EXTEND, run_schedules
+from areapo_torchrl.training.scheduled_values import resume_may_extend, run_schedules
 from areapo_torchrl.training.state import (
     RunCounters,
     TrainingParts,
@@ -95,8 +95,7 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
     start_from = cfg.resume or cfg.init_from  # validate_config allows one of them at most
     checkpoint = load_checkpoint(start_from) if start_from else None
     if cfg.resume:
-        extendable = RESUME_MAY_EXTEND if "schedules" in checkpoint else ()  # older checkpoints: constant values
-        check_resume_compatible(checkpoint["config"], cfg, cfg.resume, extendable=extendable)
+        check_resume_compatible(checkpoint["config"], cfg, cfg.resume, extendable=resume_may_extend(checkpoint))
     schedules = run_schedules(cfg, checkpoint)  # lr, τ, p_trunc, reward weights over frames (resume: the checkpoint's)
 
     # ---- the parts: one batched env with the training transforms, actor/critic, estimator, loss, optimiser

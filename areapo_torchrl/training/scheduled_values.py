@@ -39,6 +39,7 @@ __all__ = [
     "ScheduleExtensionError",
     "ScheduledField",
     "build_value",
+    "resume_may_extend",
     "run_schedules",
 ]
 
@@ -196,14 +197,20 @@ def _set_env_values(env: EnvBase, values: Mapping[str, Value]) -> None:
         transform.set_bonus(values["env.reward.uptime_bonus"])
 
 
+def resume_may_extend(checkpoint: Mapping[str, Any]) -> tuple[str, ...]:
+    """The fields whose schedules a resume of ``checkpoint`` may extend: :data:`RESUME_MAY_EXTEND`, or none for a
+    checkpoint written before schedules existed (its values were constants, with no schedule to extend)."""
+    return RESUME_MAY_EXTEND if "schedules" in checkpoint else ()
+
+
 def run_schedules(cfg: DictConfig, checkpoint: Mapping[str, Any] | None) -> RunSchedules:
     """The schedules of a run: a resumed run's (``cfg.resume``) are its checkpoint's, with the config's for the
     fields of :data:`RESUME_MAY_EXTEND` that extend them (:meth:`RunSchedules.extended_by`; checkpoints written
     before schedules existed: the config's, from frame 0); a fine-tune's (``cfg.init_from``) are the config's, from
     the checkpoint's frames; a fresh run's are the config's, from frame 0."""
-    if cfg.resume and checkpoint is not None and "schedules" in checkpoint:
+    if cfg.resume and checkpoint is not None and resume_may_extend(checkpoint):
         saved_config = OmegaConf.create(checkpoint["config"])
-        changed = [name for name in RESUME_MAY_EXTEND if _spec(cfg, name) != _spec(saved_config, name)]
+        changed = [name for name in resume_may_extend(checkpoint) if _spec(cfg, name) != _spec(saved_config, name)]
         return RunSchedules.from_state_dict(checkpoint["schedules"]).extended_by(
             RunSchedules.from_config(cfg),
             changed,
