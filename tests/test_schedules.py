@@ -200,7 +200,8 @@ def test_a_resumed_run_follows_its_checkpoints_schedules_and_a_fine_tune_starts_
     longer.resume = "x.pt"
     resumed = run_schedules(longer, {"frames": 4096, "schedules": saved, "config": OmegaConf.to_container(cfg)})
     assert resumed.schedules["algo.lr"].until == 8192  # resume (with more frames): the checkpoint's schedule
-    assert resume_may_extend({"frames": 4096, "schedules": saved}) == RESUME_MAY_EXTEND == ("algo.lr", "algo.tau")
+    assert resume_may_extend({"frames": 4096, "schedules": saved}) == RESUME_MAY_EXTEND
+    assert set(RESUME_MAY_EXTEND) == set(saved)  # every scheduled field
     assert resume_may_extend({"frames": 4096}) == ()  # before schedules: constants, nothing to extend
     old = run_schedules(longer, {"frames": 4096})  # a checkpoint from before schedules: the config's, from frame 0
     assert (old.schedules["algo.lr"].begin, old.schedules["algo.lr"].until) == (0, 16384)
@@ -210,7 +211,7 @@ def test_a_resumed_run_follows_its_checkpoints_schedules_and_a_fine_tune_starts_
     assert (fine_tune.schedules["algo.lr"].begin, fine_tune.schedules["algo.lr"].until) == (4096, 16384)
 
 
-def test_extending_a_schedule_checks_every_trained_batch_and_only_the_lr_and_tau():
+def test_extending_a_schedule_checks_every_trained_batch_and_only_scheduled_fields():
     cfg = _config(["algo.total_frames=8192"])
     saved = RunSchedules.from_config(cfg)  # constant lr 5e-4, tau 1.5
     steps = "algo.lr={kind:steps,values:[5e-4,1e-4],at:[4096]}"
@@ -220,5 +221,26 @@ def test_extending_a_schedule_checks_every_trained_batch_and_only_the_lr_and_tau
     # with 5 batches trained (the last one from frame 4096) the switch at 4096 is in the past: refused
     with pytest.raises(ValueError, match=r"algo\.lr .*gives 0\.0001 at frame 4096, where the checkpoint's run used"):
         saved.extended_by(later, ["algo.lr"], trained_frames=5120, frames_per_batch=1024)
-    with pytest.raises(ValueError, match=r"only the schedules of \['algo\.lr', 'algo\.tau'\].*env\.p_trunc"):
-        saved.extended_by(saved, ["env.p_trunc"], trained_frames=0, frames_per_batch=1024)
+    with pytest.raises(ValueError, match=r"only the schedules of \['algo\.lr', 'algo\.tau', .*algo\.lmbda"):
+        saved.extended_by(saved, ["algo.lmbda"], trained_frames=0, frames_per_batch=1024)
+    bonus = "env.reward.uptime_bonus={kind:steps,values:[0.0,1.0],at:[4096]}"
+    shaped = RunSchedules.from_config(_config(["algo.total_frames=8192", bonus]))
+    extended = saved.extended_by(shaped, ["env.reward.uptime_bonus"], trained_frames=4096, frames_per_batch=1024)
+    assert [extended.values(f)["env.reward.uptime_bonus"] for f in (3072, 4096)] == [0.0, 1.0]
+    with pytest.raises(ValueError, match=r"env\.reward\.uptime_bonus .*gives 1\.0 at frame 4096"):
+        saved.extended_by(shaped, ["env.reward.uptime_bonus"], trained_frames=5120, frames_per_batch=1024)
+    # a truncation added to a run that had none would draw from the env's generator: refused even after the frames
+    untruncated = RunSchedules.from_config(_config(["algo.total_frames=8192", "env.p_trunc=0.0"]))
+    truncating = "env.p_trunc={kind:steps,values:[0.0,0.01],at:[8192]}"
+    later_truncation = RunSchedules.from_config(_config(["algo.total_frames=8192", truncating]))
+    with pytest.raises(ValueError, match=r"env\.p_trunc = 0 throughout.*random draws.*init_from="):
+        untruncated.extended_by(later_truncation, ["env.p_trunc"], trained_frames=4096, frames_per_batch=1024)
+    p = saved.values(0)["env.p_trunc"]
+    assert p > 0
+    more = RunSchedules.from_config(
+        _config(["algo.total_frames=8192", f"env.p_trunc={{kind:steps,values:[{p},0.02],at:[8192]}}"])
+    )
+    assert (
+        saved.extended_by(more, ["env.p_trunc"], trained_frames=4096, frames_per_batch=1024).values(8192)["env.p_trunc"]
+        == 0.02
+    )

@@ -346,11 +346,11 @@ def test_same_seed_gives_the_same_run_and_another_seed_does_not(tiny_runs, tmp_p
 
 def test_resume_with_a_different_config_is_refused(tiny_runs, tmp_path):
     half = tiny_runs[1]
-    cfg = compose_config([*TINY, "algo.lmbda=0.5", "env.p_trunc=0.01", f"resume={half.last_checkpoint}"])
+    cfg = compose_config([*TINY, "algo.lmbda=0.5", "env.reset_std=2.0", f"resume={half.last_checkpoint}"])
     with pytest.raises(
         CheckpointError,
         match=r"(?s)config differs.*algo\.lmbda: 0\.8 in the checkpoint, 0\.5 now"
-        r".*env\.p_trunc",
+        r".*env\.reset_std",
     ):
         train(cfg, run_dir=tmp_path)
     done = compose_config([*TINY, "algo.total_frames=512", f"resume={half.last_checkpoint}"])
@@ -384,6 +384,29 @@ def test_a_resumed_run_may_extend_its_lr_and_tau_schedules_past_its_frames(tiny_
         train(compose_config([*TINY, "algo.tau=0.5", f"resume={half.last_checkpoint}"]), run_dir=tmp_path / "tau")
 
 
+def test_a_resumed_run_may_extend_its_reward_schedules_too(tiny_runs, tmp_path):
+    """The 512-frame run (no uptime bonus, so no UptimeBonus transform; constant α) resumed with a bonus and an α
+    that switch at frame 768 is the run those schedules give from scratch, batch for batch."""
+    half = tiny_runs[1]
+    alpha = float(load_checkpoint(half.last_checkpoint)["config"]["env"]["reward"]["alpha"])
+    shaped = [
+        *TINY,
+        "env.reward.uptime_bonus={kind:steps,values:[0.0,1.0],at:[768]}",
+        f"env.reward.alpha={{kind:steps,values:[{alpha},{alpha / 10}],at:[768]}}",
+    ]
+    straight = train(compose_config(shaped), run_dir=tmp_path / "straight")
+    resumed = train(compose_config([*shaped, f"resume={half.last_checkpoint}"]), run_dir=tmp_path / "resumed")
+    assert _without_timing(resumed.history) == _without_timing(straight.history[2:])
+    assert [h["env/uptime_bonus"] for h in straight.history] == [0.0, 0.0, 0.0, 1.0]
+    assert straight.history[:2] != [] and _without_timing(straight.history[:2]) == _without_timing(half.history)
+    a, b = _state(straight.last_checkpoint), _state(resumed.last_checkpoint)
+    for part in ("actor", "critic", "estimator", "obs_norm"):
+        _assert_same_tensors(a[part], b[part])
+    early = compose_config([*TINY, "env.reward.uptime_bonus=1.0", f"resume={half.last_checkpoint}"])
+    with pytest.raises(CheckpointError, match=r"env\.reward\.uptime_bonus.*at frame 0"):
+        train(early, run_dir=tmp_path / "early")
+
+
 def test_a_checkpoint_older_than_a_config_field_resumes_as_if_it_had_its_default(tiny_runs, tmp_path):
     state = load_checkpoint(tiny_runs[1].last_checkpoint)
     for field in ("uptime_bonus", "uptime_height"):  # fields added after the first checkpoints were written
@@ -392,7 +415,7 @@ def test_a_checkpoint_older_than_a_config_field_resumes_as_if_it_had_its_default
     torch.save(state, old)
     assert train(compose_config([*TINY, f"resume={old}"]), run_dir=tmp_path / "resumed").frames == 1024
     shaped = compose_config([*TINY, "env.reward.uptime_bonus=1.0", f"resume={old}"])
-    with pytest.raises(CheckpointError, match=r"env\.reward\.uptime_bonus: 0\.0 in the checkpoint, 1\.0 now"):
+    with pytest.raises(CheckpointError, match=r"env\.reward\.uptime_bonus .*gives 1\.0 at frame 0.*used 0\.0"):
         train(shaped, run_dir=tmp_path / "shaped")
 
 

@@ -8,10 +8,14 @@
 The env is built with each scheduled value's largest (so that a transform the schedule ever needs, omitted at 0,
 is there); :meth:`RunSchedules.apply` then sets every value for the frames collected so far, before each batch.
 A checkpoint saves the run's resolved schedules (``"schedules"``), so a resumed run follows the same ones, except
-that it may *extend* the schedule of a field of :data:`RESUME_MAY_EXTEND` (the learning rate, τ): a new schedule
-that gives the same value at every batch the checkpoint has trained (e.g. ``{kind: steps, values: [5e-4, 1e-4],
-at: [f1]}`` with ``f1`` past the checkpoint's frames, for a run trained at a constant 5e-4). The resumed run is then
-the run that the new schedule gives from scratch, batch for batch (:meth:`RunSchedules.extended_by`).
+that it may *extend* the schedule of any field of :data:`RESUME_MAY_EXTEND` (all of them): a new schedule that gives
+the same value at every batch the checkpoint has trained (e.g. ``{kind: steps, values: [5e-4, 1e-4], at: [f1]}``
+with ``f1`` past the checkpoint's frames, for a run trained at a constant 5e-4). The resumed run is then the run that
+the new schedule gives from scratch, batch for batch (:meth:`RunSchedules.extended_by`). That holds for the env's
+fields too: the resumed env is built from the new schedule's largest value, and a transform that the checkpoint's run
+omitted at 0 (the uptime bonus) adds exactly 0 wherever the two schedules agree. The one exception is a truncation
+probability extended from a constant 0: its transform would draw from the env's generator, which the checkpoint's
+run did not, so that resume is refused.
 """
 
 from __future__ import annotations
@@ -46,12 +50,14 @@ __all__ = [
 
 @dataclass(frozen=True)
 class ScheduledField:
-    """A config field that may follow a schedule: its name, the metric it is logged as, and its size (None for a
-    number, else the length of a list)."""
+    """A config field that may follow a schedule: its name, the metric it is logged as, its size (None for a
+    number, else the length of a list), and whether the transform it sets, which the env factory leaves out at 0,
+    draws random numbers (from the base env's generator, so that adding it changes every later draw)."""
 
     name: str
     metric: str
     size: int | None = None
+    transform_draws: bool = False
 
     @property
     def is_env(self) -> bool:
@@ -61,7 +67,7 @@ class ScheduledField:
 SCHEDULED_FIELDS: tuple[ScheduledField, ...] = (
     ScheduledField("algo.lr", "train/lr"),
     ScheduledField("algo.tau", "train/tau"),
-    ScheduledField("env.p_trunc", "env/p_trunc"),
+    ScheduledField("env.p_trunc", "env/p_trunc", transform_draws=True),
     ScheduledField("env.reward.alpha", "env/reward_alpha"),
     ScheduledField("env.reward.q", "env/reward_q", size=4),
     ScheduledField("env.reward.r", "env/reward_r"),
@@ -69,9 +75,8 @@ SCHEDULED_FIELDS: tuple[ScheduledField, ...] = (
 )
 _FIELDS = {f.name: f for f in SCHEDULED_FIELDS}
 
-# Scheduled fields whose schedule a resumed run may extend (:meth:`RunSchedules.extended_by`): they set the optimiser
-# and the estimator between batches only; the env's fields also decide how the env is built.
-RESUME_MAY_EXTEND = ("algo.lr", "algo.tau")
+# Scheduled fields whose schedule a resumed run may extend (:meth:`RunSchedules.extended_by`): all (module docstring).
+RESUME_MAY_EXTEND = tuple(f.name for f in SCHEDULED_FIELDS)
 
 
 class ScheduleExtensionError(CheckpointError):
@@ -142,6 +147,12 @@ class RunSchedules:
         trained = range(trained_frames % frames_per_batch, trained_frames, frames_per_batch)
         for name in fields:
             old, replacement = self.schedules[name], new.schedules[name]
+            if _FIELDS[name].transform_draws and old.highest() == 0 != replacement.highest():
+                raise ScheduleExtensionError(
+                    f"cannot resume with {name} = {replacement.to_dict()}: the checkpoint's run had {name} = 0 "
+                    "throughout, so its env lacks the transform that this value sets, and adding it would change "
+                    "the env's random draws; start a fine-tune with init_from= instead"
+                )
             for frames in trained:
                 if replacement.value(frames) != old.value(frames):
                     raise ScheduleExtensionError(
