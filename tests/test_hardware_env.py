@@ -212,18 +212,39 @@ def test_friction_at_zero_velocity_is_zero():
     assert torch.equal(_set_and_step(env, at_rest, torque, 20), at_rest)  # balanced and at rest: stays put
 
 
+# what each robot's hardware experiment adds to the three presets: its late schedules (docs/hardware_stage.md)
+HARDWARE_EXPERIMENT_SCHEDULES = {
+    "acrobot": [
+        "algo.total_frames=48000000",
+        "env.reward.uptime_bonus={kind:steps,values:[0.0,1.0],at:[40000000]}",
+        "env.reward.alpha={kind:steps,values:[0.001,0.0001],at:[40000000]}",
+    ],
+    "pendubot": [
+        "algo.total_frames=56000000",
+        "algo.tau={kind:steps,values:[1.5,0.5],at:[40000000]}",
+        "env.reward.uptime_bonus={kind:steps,values:[0.0,1.0],at:[48000000]}",
+        "env.reward.alpha={kind:steps,values:[0.001,0.0001],at:[48000000]}",
+    ],
+}
+
+
 @pytest.mark.parametrize("robot", ["acrobot", "pendubot"])
 def test_the_one_command_hardware_experiment_is_the_three_presets_with_the_hardware_evaluation(robot):
     preset = OmegaConf.to_container(compose_config([f"+experiment={robot}_hardware"]), resolve=True)
     spelled = OmegaConf.to_container(
-        compose_config([f"robot={robot}", "env=hardware2025", "algo=hardware2025", "eval.protocol=hardware_2025"]),
+        compose_config(
+            [f"robot={robot}", "env=hardware2025", "algo=hardware2025", "eval.protocol=hardware_2025"]
+            + HARDWARE_EXPERIMENT_SCHEDULES[robot]
+        ),
         resolve=True,
     )
     assert preset.pop("run_name") == f"{robot}_hardware_seed0"
     spelled.pop("run_name")
     assert preset == spelled
     annealed = {"kind": "cosine", "start": 5e-4, "end": 5e-5, "begin": 20_000_000, "until": 40_000_000}
-    assert preset["algo"]["lr"] == annealed and preset["algo"]["total_frames"] == 40_000_000
+    assert preset["algo"]["lr"] == annealed
+    assert preset["algo"]["total_frames"] == {"acrobot": 48_000_000, "pendubot": 56_000_000}[robot]
+    validate_config(compose_config([f"+experiment={robot}_hardware"]))
 
 
 def test_env_compile_dynamics_reaches_the_training_env():

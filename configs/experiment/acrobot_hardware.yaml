@@ -1,7 +1,8 @@
 # @package _global_
 # The acrobot recipe for the ICRA 2025 hardware stage (pretrained:acrobot-hardware; docs/hardware_stage.md): the model 1.0
-# plant with both motors (env=hardware2025), AR-EAPO with the authors' hardware settings and the lr annealed over the
-# second half of 40M frames (algo=hardware2025), checkpoints chosen on the hardware protocol.
+# plant with both motors (env=hardware2025), AR-EAPO with the authors' hardware settings and the lr annealed over
+# 20-40M frames (algo=hardware2025), then 8M frames with the uptime bonus b = 1 and α = 1e-4, so that the reward is
+# mostly the score's "up" (a lower τ made the acrobot worse here). Checkpoints are chosen on the hardware protocol.
 #   python recipes/train.py +experiment=acrobot_hardware seed=0 device.num_threads=1 hydra.run.dir=<dir>
 defaults:
   - override /robot: acrobot
@@ -9,6 +10,18 @@ defaults:
   - override /algo: hardware2025
   - _self_
 
+algo:
+  total_frames: 48_000_000
+env:
+  reward:
+    uptime_bonus:                     # b: r += b·1[y_ee > 0.9 (l1 + l2)], the RealAI score's "up"
+      kind: steps
+      values: [0.0, 1.0]
+      at: [40_000_000]
+    alpha:                            # the quadratic cost's weight α: 1e-3 → 1e-4
+      kind: steps
+      values: [1.0e-3, 1.0e-4]
+      at: [40_000_000]
 eval:
   protocol: hardware_2025
 run_name: acrobot_hardware_seed${seed}
