@@ -26,7 +26,7 @@ from areapo_torchrl.evaluation import (
 )
 from areapo_torchrl.evaluation.animation import animate_trial
 from areapo_torchrl.evaluation.plots import plot_scores, plot_timeseries
-from areapo_torchrl.evaluation.recipe_cli import EXIT_BAD_INPUT, EXIT_NONFINITE, exit_with, fail
+from areapo_torchrl.evaluation.recipe_cli import EXIT_BAD_INPUT, EXIT_NONFINITE, EXIT_OK, exit_with, fail
 from areapo_torchrl.evaluation.schedule import check_seeds
 
 
@@ -131,7 +131,7 @@ def run(cfg: DictConfig) -> int:
     if not result.all_finite:
         bad = [seeds[i] for i in range(n_trials) if result.trials()[i]["nonfinite_time"] is not None]
         return fail(f"non-finite states in the trials of seeds {bad}; results written to {output}", EXIT_NONFINITE)
-    return 0
+    return EXIT_OK
 
 
 @hydra.main(version_base=None, config_path="../configs", config_name="evaluate")

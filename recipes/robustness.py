@@ -20,7 +20,7 @@ import torch
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from areapo_torchrl.evaluation import check_robot, get_protocol, load_controller
-from areapo_torchrl.evaluation.recipe_cli import EXIT_BAD_INPUT, EXIT_NONFINITE, exit_with, fail
+from areapo_torchrl.evaluation.recipe_cli import EXIT_BAD_INPUT, EXIT_NONFINITE, EXIT_OK, exit_with, fail
 from areapo_torchrl.evaluation.robustness import PerturbationRanges, evaluate_robustness, perturbation_set
 from areapo_torchrl.evaluation.schedule import check_seeds
 
@@ -83,7 +83,7 @@ def run(cfg: DictConfig) -> int:
     if bad:
         cells = sorted({(r["policy"], r["perturbation"], r["seed"]) for r in bad})
         return fail(f"non-finite states in {len(bad)} trial(s) {cells}; results written to {output}", EXIT_NONFINITE)
-    return 0
+    return EXIT_OK
 
 
 @hydra.main(version_base=None, config_path="../configs", config_name="robustness")

@@ -20,7 +20,7 @@ import torch
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from areapo_torchrl.evaluation import check_robot, get_protocol
-from areapo_torchrl.evaluation.recipe_cli import EXIT_BAD_INPUT, EXIT_NONFINITE, exit_with, fail
+from areapo_torchrl.evaluation.recipe_cli import EXIT_BAD_INPUT, EXIT_NONFINITE, EXIT_OK, exit_with, fail
 from areapo_torchrl.evaluation.seed_study import seed_study
 
 
@@ -42,7 +42,7 @@ def run(cfg: DictConfig) -> int:
     """The recipe; returns the exit status."""
     if OmegaConf.is_missing(cfg, "runs"):
         return fail("runs is required: runs=[RUN_DIR,...] (one run dir of recipes/train.py per training seed)",
-                     EXIT_BAD_INPUT)
+                    EXIT_BAD_INPUT)
     runs = OmegaConf.to_container(cfg.runs) if isinstance(cfg.runs, ListConfig) else cfg.runs
     if cfg.threads is not None:
         torch.set_num_threads(int(cfg.threads))
@@ -83,8 +83,8 @@ def run(cfg: DictConfig) -> int:
     ]
     if bad:
         return fail(f"non-finite states in trials (run, seed set, trials): {bad}; results written to {output}",
-                     EXIT_NONFINITE)
-    return 0
+                    EXIT_NONFINITE)
+    return EXIT_OK
 
 
 @hydra.main(version_base=None, config_path="../configs", config_name="seed_study")

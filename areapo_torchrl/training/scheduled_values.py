@@ -219,9 +219,10 @@ def run_schedules(cfg: DictConfig, checkpoint: Mapping[str, Any] | None) -> RunS
     fields of :data:`RESUME_MAY_EXTEND` that extend them (:meth:`RunSchedules.extended_by`; checkpoints written
     before schedules existed: the config's, from frame 0); a fine-tune's (``cfg.init_from``) are the config's, from
     the checkpoint's frames; a fresh run's are the config's, from frame 0."""
-    if cfg.resume and checkpoint is not None and resume_may_extend(checkpoint):
+    extendable = resume_may_extend(checkpoint) if cfg.resume and checkpoint is not None else ()
+    if extendable:
         saved_config = OmegaConf.create(checkpoint["config"])
-        changed = [name for name in resume_may_extend(checkpoint) if _spec(cfg, name) != _spec(saved_config, name)]
+        changed = [name for name in extendable if _spec(cfg, name) != _spec(saved_config, name)]
         return RunSchedules.from_state_dict(checkpoint["schedules"]).extended_by(
             RunSchedules.from_config(cfg),
             changed,
