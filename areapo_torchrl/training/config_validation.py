@@ -161,6 +161,7 @@ def validate_config(cfg: DictConfig) -> DictConfig:
     c.schedule("algo.lr", lambda v: v > 0, "a finite number > 0", until=total_frames)
     c.positive("algo.adam_eps")
     c.positive("algo.max_grad_norm")
+    c.check("algo.target_kl", lambda v: v is None or (_is_number(v) and v > 0), "null or a number > 0")
     for name in ("algo.policy_hidden_sizes", "algo.critic_hidden_sizes"):
         c.check(
             name,

@@ -12,7 +12,8 @@ API (``configs/train.yaml``)::
 
 One iteration (docs/training.md): 1. collect num_envs × rollout_steps frames with the sampling policy →
 2. AREntropyGAE advantages with the current gains, then one gain update → 3. ``epochs`` passes of minibatches drawn
-without replacement → AREAPOLoss → Adam with a global grad-norm clip → 4. every ``eval.interval_frames`` the
+without replacement → AREAPOLoss → Adam with a global grad-norm clip (with ``algo.target_kl``, SB3's
+KL early stop ends them, docs/training.md#kl-early-stop) → 4. every ``eval.interval_frames`` the
 deterministic policy is evaluated (RealAI score, ICRA 2025 protocol), logged as a row of evaluations.csv, the best
 kept as checkpoints/best.pt; log; checkpoint → 5. the scheduled values (Adam lr, τ, p_trunc, reward weights) for the
 next batch. SIGINT or SIGTERM stops the run at the end of its iteration, after writing checkpoints/last.pt, and
@@ -46,6 +47,7 @@ from areapo_torchrl.training.builders import (
 from areapo_torchrl.training.config_validation import validate_config
 from areapo_torchrl.training.evaluation import make_evaluator
 from areapo_torchrl.training.gradient_step import gradient_step
+from areapo_torchrl.training.kl_early_stop import KLEarlyStop
 from areapo_torchrl.training.metrics import MinibatchMeans, iteration_metrics
 from areapo_torchrl.training.runtime import (
     FrameSchedule,
@@ -106,6 +108,7 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
     optimizer = make_optimizer(cfg, loss_module)
     buffer = make_replay_buffer(cfg)
     parameters = list(loss_module.parameters())
+    kl_stop = KLEarlyStop(cfg.algo.target_kl)  # SB3's target_kl (null: off, Table I)
     frames_per_batch = int(cfg.algo.num_envs * cfg.algo.rollout_steps)
     total_iterations = math.ceil(cfg.algo.total_frames / frames_per_batch)
     done_iterations = 0 if checkpoint is None else int(checkpoint["iteration"])
@@ -166,17 +169,24 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
             data = estimator(data, update_gain=True)
 
             # ---- 3. epochs × minibatches without replacement → AREAPOLoss → Adam with grad-norm clip
-            #         (a step whose gradient is not finite is skipped)
+            #         (a step whose gradient is not finite is skipped; with algo.target_kl, the updates of this
+            #         batch end at the first minibatch whose approx-KL exceeds 1.5 · target_kl)
             buffer.extend(data.reshape(-1).select(*loss_module.in_keys))
             minibatch_means = MinibatchMeans()
             for _ in range(cfg.algo.epochs):
                 for minibatch in buffer:
                     losses = loss_module(minibatch)
+                    if kl_stop.exceeded(losses):
+                        minibatch_means.kl_stopped = True
+                        break
                     loss = sum(value for key, value in losses.items() if key.startswith("loss_"))
                     if gradient_step(loss, optimizer, parameters, cfg.algo.max_grad_norm):
                         minibatch_means.add(losses)
                     else:  # a non-finite loss or gradient: the step is skipped and counted
                         minibatch_means.skipped += 1
+                if minibatch_means.kl_stopped:
+                    buffer.empty()  # also the sampler's unfinished epoch: the next batch starts a fresh one
+                    break
             collector.update_policy_weights_()
 
             # ---- 4. evaluate and keep the best; log; checkpoint (and stop here after a SIGINT / SIGTERM)

@@ -25,14 +25,16 @@ LOSS_METRIC_KEYS = (
 
 
 class MinibatchMeans:
-    """Means over an iteration's minibatches of the loss outputs in :data:`LOSS_METRIC_KEYS` (one sync), and
-    the count of minibatches whose optimiser step was skipped (``skipped``: a non-finite gradient; not in the
-    means)."""
+    """Means over an iteration's minibatches of the loss outputs in :data:`LOSS_METRIC_KEYS` (one sync), the
+    count of optimiser steps taken (``count``), the count of minibatches whose step was skipped (``skipped``: a
+    non-finite gradient; not in the means), and whether ``algo.target_kl`` ended the updates early
+    (``kl_stopped``)."""
 
     def __init__(self) -> None:
         self._sums: dict[str, torch.Tensor] = {}
         self.count = 0
         self.skipped = 0
+        self.kl_stopped = False
 
     def add(self, losses: TensorDictBase) -> None:
         for key in LOSS_METRIC_KEYS:
@@ -61,8 +63,9 @@ def iteration_metrics(
 ) -> dict[str, float]:
     """``train/*`` metrics of one iteration: frames, throughput, the minibatch means of the losses, approx-KL,
     clip fraction and explained variances, the gains ρ_r and ρ_e after the update, the batch's mean reward and
-    entropy reward, the mean pre-tanh policy σ, the number of finished episodes, the number of skipped
-    optimiser steps (``skipped_updates``: non-finite gradients), and the wall time of each
+    entropy reward, the mean pre-tanh policy σ, the number of finished episodes, the number of optimiser steps
+    taken (``updates``) and skipped (``skipped_updates``: non-finite gradients), whether ``algo.target_kl`` stopped
+    the epochs early (``kl_early_stop``: 0 or 1), and the wall time of each
     phase (``seconds``: ``collect`` = the rollout, ``update`` = estimator + SGD) as ``time_<phase>_s``."""
     keys = estimator.tensor_keys
     batch = torch.stack(
@@ -75,7 +78,13 @@ def iteration_metrics(
             estimator.entropy_gain.float(),
         ]
     ).tolist()
-    metrics = {"frames": float(frames), "frames_per_s": frames_per_s, "skipped_updates": float(losses.skipped)}
+    metrics = {
+        "frames": float(frames),
+        "frames_per_s": frames_per_s,
+        "updates": float(losses.count),
+        "skipped_updates": float(losses.skipped),
+        "kl_early_stop": float(losses.kl_stopped),
+    }
     metrics.update({f"time_{phase}_s": value for phase, value in seconds.items()})
     metrics.update(losses.means())
     metrics.update(

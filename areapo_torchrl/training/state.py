@@ -90,6 +90,7 @@ ADDED_FIELD_DEFAULTS: dict[str, Any] = {
     "env.observation_noise.velocity_std": 0.0,
     "env.action_delay": 0,
     "env.compile_dynamics": False,
+    "algo.target_kl": None,
 }
 
 

@@ -22,6 +22,8 @@ entropy_coeff: 0.0        # entropy-bonus weight: 0, entropy enters only through
 lr: 5.0e-4                # Adam learning rate, constant (Table I); or a schedule (docs/training.md)
 adam_eps: 1.0e-5          # SB3's PPO default (#networks; the released optimiser states)
 max_grad_norm: 10.0       # global grad-norm clip over actor + critic (Table I)
+target_kl: null           # SB3's target_kl: a batch's epochs stop at the first minibatch with approx-KL > 1.5 ·
+                          #   target_kl (null: never, Table I and the authors' runs; docs/training.md#kl-early-stop)
 
 # --- networks (#networks; report text "policy [256, 256], value [512, 512], ReLU")
 policy_hidden_sizes: [256, 256]
