@@ -94,8 +94,10 @@ __all__ = [
     "capture_global_rng_state",
     "export_policy",
     "load_checkpoint",
+    "load_policy_file",
     "make_policy_bundle",
     "migrate_config",
+    "read_torch_dict",
     "restore_global_rng_state",
     "save_checkpoint",
     "validate_policy_bundle",
@@ -370,13 +372,9 @@ def save_checkpoint(state: Mapping[str, Any], path: str | os.PathLike) -> Path:
     return atomic_torch_save(dict(state), path)
 
 
-def load_checkpoint(path: str | os.PathLike, *, map_location: str | torch.device = "cpu") -> dict[str, Any]:
-    """Loads and validates a training checkpoint written by :func:`save_checkpoint`.
-
-    Its ``"config"`` comes under today's key names (:func:`migrate_config`). Raises ``FileNotFoundError`` for a
-    missing file and :class:`CheckpointError` (a ``ValueError``) naming the path for a file that is not a torch
-    checkpoint or is truncated, lacks keys, or has another format_version.
-    """
+def read_torch_dict(path: str | os.PathLike, *, map_location: str | torch.device = "cpu") -> Mapping[str, Any]:
+    """The dict in a torch file, read weights-only: ``FileNotFoundError`` for a missing file, :class:`CheckpointError`
+    naming the path for one that is corrupt, truncated, of another type, or holds no dict."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint not found: {path}")
@@ -388,6 +386,41 @@ def load_checkpoint(path: str | os.PathLike, *, map_location: str | torch.device
         ) from err
     if not isinstance(state, Mapping):
         raise CheckpointError(f"{path}: expected a checkpoint dict, found {type(state).__name__}")
+    return state
+
+
+def load_policy_file(path: str | os.PathLike) -> dict[str, Any]:
+    """Loads and validates a shipped policy file written by :func:`export_policy` (``pretrained/*.pt``): its
+    ``policy`` bundle checked by :func:`validate_policy_bundle`, its ``training`` config under today's key names.
+    Raises :class:`CheckpointError` naming the path for any other file."""
+    path = Path(path)
+    shipped = read_torch_dict(path)
+    if shipped.get("kind") != PRETRAINED_KIND:
+        kind = shipped.get("kind")
+        raise CheckpointError(f"{path} is not a shipped policy file (kind {kind!r}, not {PRETRAINED_KIND!r})")
+    if shipped.get("format_version") != POLICY_BUNDLE_FORMAT_VERSION:
+        raise CheckpointError(
+            f"{path}: format_version {shipped.get('format_version')!r} is not supported "
+            f"(this version of areapo_torchrl reads format_version {POLICY_BUNDLE_FORMAT_VERSION})"
+        )
+    shipped = dict(shipped)
+    shipped["policy"] = validate_policy_bundle(shipped.get("policy"), source=str(path))
+    training = dict(shipped.get("training") or {})
+    if isinstance(training.get("config"), Mapping):
+        training["config"] = migrate_config(training["config"])
+    shipped["training"] = training
+    return shipped
+
+
+def load_checkpoint(path: str | os.PathLike, *, map_location: str | torch.device = "cpu") -> dict[str, Any]:
+    """Loads and validates a training checkpoint written by :func:`save_checkpoint`.
+
+    Its ``"config"`` comes under today's key names (:func:`migrate_config`). Raises ``FileNotFoundError`` for a
+    missing file and :class:`CheckpointError` (a ``ValueError``) naming the path for a file that is not a torch
+    checkpoint or is truncated, lacks keys, or has another format_version.
+    """
+    path = Path(path)
+    state = read_torch_dict(path, map_location=map_location)
     if state.get("kind") != CHECKPOINT_KIND:
         hint = " (it holds a policy bundle: evaluate it, but it cannot resume training)" if "policy" in state else ""
         raise CheckpointError(f"{path} is not an areapo_torchrl training checkpoint{hint}")

@@ -42,7 +42,9 @@ def test_released_weights_reproduce_the_reference_controller(reference_dir, vers
     states = random_states(512)
     with torch.inference_mode():
         torque = controller(states).numpy()
-    np.testing.assert_allclose(torque, numpy_released_policy(path, states.numpy()), atol=5e-5, rtol=0)
+    # both run the network in float32, numpy's BLAS and torch's with their own summation orders, which depend on
+    # the CPU: 6e-5 N m apart at most on one AMD EPYC box (1 entry of 1024), < 5e-5 on the earlier Intel ones
+    np.testing.assert_allclose(torque, numpy_released_policy(path, states.numpy()), atol=1e-4, rtol=0)
     passive = 1 - (1 if robot == "acrobot" else 0)
     assert np.all(torque[:, passive] == 0) and np.abs(torque).max() <= 6
     # the folded observation maths is the functional one, to the float32 bit the network sees

@@ -39,6 +39,7 @@ __all__ = [
     "available_pretrained",
     "check_robot",
     "load_controller",
+    "pretrained_path",
 ]
 
 PRETRAINED_DIR = Path(__file__).resolve().parents[1] / "pretrained"
@@ -340,6 +341,19 @@ def available_pretrained() -> list[str]:
     return sorted(p.stem for p in PRETRAINED_DIR.glob("*.pt"))
 
 
+def pretrained_path(spec: str) -> Path:
+    """The file of ``"pretrained:<name>"``: ``areapo_torchrl/pretrained/<name>.pt``; a ValueError naming the shipped
+    ones if there is none."""
+    name = spec.split(":", 1)[1] if spec.startswith("pretrained:") else spec
+    path = PRETRAINED_DIR / f"{name}.pt"
+    if not path.is_file():
+        available = [f"pretrained:{r}" for r in available_pretrained()]
+        raise ValueError(
+            f"no pretrained policy {spec!r} (looked for {path}); available: {available or 'none shipped yet'}"
+        )
+    return path
+
+
 def _bundle_from_file(path: Path) -> Mapping[str, Any]:
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
@@ -402,14 +416,8 @@ def _controller_from_string(spec: str, robot: str, plant: PlantParams | str) -> 
 
         return LQRController.upright(robot, plant)
     if spec.startswith("pretrained:"):
-        name = spec.split(":", 1)[1]
-        path = PRETRAINED_DIR / f"{name}.pt"
-        if not path.is_file():
-            available = [f"pretrained:{r}" for r in available_pretrained()]
-            raise ValueError(
-                f"no pretrained policy {spec!r} (looked for {path}); available: {available or 'none shipped yet'}"
-            )
-        return PolicyController.from_bundle(_check_bundle_robot(_bundle_from_file(path), robot, spec))
+        bundle = _bundle_from_file(pretrained_path(spec))
+        return PolicyController.from_bundle(_check_bundle_robot(bundle, robot, spec))
     path = Path(spec).expanduser()
     if not path.is_file():
         raise ValueError(

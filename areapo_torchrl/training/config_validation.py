@@ -15,6 +15,7 @@ import torch
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from areapo_torchrl.envs.dynamics import INTEGRATORS
+from areapo_torchrl.evaluation.controllers import available_pretrained
 from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS
 from areapo_torchrl.training.schedules import parse_schedule, schedule_problems
 from areapo_torchrl.transforms.functional import ENCODINGS
@@ -43,6 +44,10 @@ def _is_number(x: Any) -> bool:
 
 def _is_int(x: Any) -> bool:
     return not isinstance(x, bool) and isinstance(x, int)
+
+
+def _is_pretrained(spec: str) -> bool:
+    return spec.startswith("pretrained:") and spec.split(":", 1)[1] in available_pretrained()
 
 
 def _is_sequence(x: Any) -> bool:
@@ -130,7 +135,11 @@ def validate_config(cfg: DictConfig) -> DictConfig:
     # --- top level
     c.check("seed", lambda v: _is_int(v) and 0 <= v < 2**63, "an integer in [0, 2**63)")
     c.optional_file("resume")
-    c.optional_file("init_from")
+    c.check(
+        "init_from",
+        lambda v: v is None or (isinstance(v, str) and (Path(v).is_file() or _is_pretrained(v))),
+        f"null, an existing checkpoint or policy file, or one of {[f'pretrained:{n}' for n in available_pretrained()]}",
+    )
     if cfg.get("resume") and cfg.get("init_from"):
         c.errors.append(
             f"resume={cfg.resume!r} and init_from={cfg.init_from!r}: give one of them (resume continues a run with "
@@ -162,6 +171,7 @@ def validate_config(cfg: DictConfig) -> DictConfig:
     c.positive("algo.adam_eps")
     c.positive("algo.max_grad_norm")
     c.check("algo.target_kl", lambda v: v is None or (_is_number(v) and v > 0), "null or a number > 0")
+    c.non_negative_int("algo.critic_warmup_until")
     for name in ("algo.policy_hidden_sizes", "algo.critic_hidden_sizes"):
         c.check(
             name,

@@ -17,16 +17,22 @@ def gradient_step(
     optimizer: torch.optim.Optimizer,
     parameters: Iterable[torch.nn.Parameter],
     max_grad_norm: float,
+    frozen: Iterable[torch.nn.Parameter] = (),
 ) -> bool:
     """``loss.backward()``, clip the global grad norm to ``max_grad_norm``, ``optimizer.step()``; True if stepped.
 
     A non-finite loss or gradient norm skips the step (returns False) and leaves the weights and the optimiser's
     moments as they were: a single NaN gradient would otherwise reach every weight through the clip's scale and
     Adam's moments, and the next rollout would stop the run with NaN actions.
+
+    ``frozen`` parameters lose their gradients before the clip: Adam leaves them and their moments as they are
+    (the recipe's critic warm-up), and the clip's norm is over the others.
     """
     parameters = list(parameters)
     optimizer.zero_grad(set_to_none=True)
     loss.backward()
+    for parameter in frozen:
+        parameter.grad = None
     grad_norm = torch.nn.utils.clip_grad_norm_(parameters, max_grad_norm)
     if not bool(torch.isfinite(grad_norm) & torch.isfinite(loss.detach())):
         optimizer.zero_grad(set_to_none=True)

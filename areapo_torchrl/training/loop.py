@@ -32,7 +32,7 @@ from pathlib import Path
 from omegaconf import DictConfig
 from tqdm import tqdm
 
-from areapo_torchrl.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from areapo_torchrl.checkpoint import CheckpointError, save_checkpoint
 from areapo_torchrl.evaluation.evaluation_log import EVALUATIONS_CSV, EvaluationLog
 from areapo_torchrl.training.builders import (
     make_actor_critic,
@@ -63,6 +63,7 @@ from areapo_torchrl.training.state import (
     RunCounters,
     TrainingParts,
     check_resume_compatible,
+    load_start_state,
     policy_bundle,
     pull_worker_statistics,
     restore_training_state,
@@ -95,7 +96,7 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
     configure_torch(cfg.device)
     seed_everything(cfg.seed)
     start_from = cfg.resume or cfg.init_from  # validate_config allows one of them at most
-    checkpoint = load_checkpoint(start_from) if start_from else None
+    checkpoint = load_start_state(cfg)  # a training checkpoint, or (init_from only) a shipped policy file
     if cfg.resume:
         check_resume_compatible(checkpoint["config"], cfg, cfg.resume, extendable=resume_may_extend(checkpoint))
     schedules = run_schedules(cfg, checkpoint)  # lr, τ, p_trunc, reward weights over frames (resume: the checkpoint's)
@@ -108,16 +109,19 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
     optimizer = make_optimizer(cfg, loss_module)
     buffer = make_replay_buffer(cfg)
     parameters = list(loss_module.parameters())
+    actor_parameters = list(actor.parameters())
     kl_stop = KLEarlyStop(cfg.algo.target_kl)  # SB3's target_kl (null: off, Table I)
     frames_per_batch = int(cfg.algo.num_envs * cfg.algo.rollout_steps)
-    total_iterations = math.ceil(cfg.algo.total_frames / frames_per_batch)
-    done_iterations = 0 if checkpoint is None else int(checkpoint["iteration"])
-    if done_iterations >= total_iterations:
+    done_frames, done_iterations = (0, 0) if checkpoint is None else (checkpoint["frames"], checkpoint["iteration"])
+    # in batches of this run (a fine-tuned checkpoint's iterations may have had another batch size)
+    remaining_iterations = math.ceil(max(cfg.algo.total_frames - int(done_frames), 0) / frames_per_batch)
+    if remaining_iterations == 0:
         raise CheckpointError(
-            f"{start_from} already holds {checkpoint['frames']} frames: raise algo.total_frames "
+            f"{start_from} already holds {done_frames} frames: raise algo.total_frames "
             f"(now {cfg.algo.total_frames}) to continue it"
         )
-    remaining_frames = (total_iterations - done_iterations) * frames_per_batch
+    total_iterations = int(done_iterations) + remaining_iterations
+    remaining_frames = remaining_iterations * frames_per_batch
     with GracefulStop.ignored_by_new_processes():  # a Ctrl-C of the terminal then reaches only this process
         collector = make_collector(cfg, env, actor, total_frames=remaining_frames)
     parts = TrainingParts(env, actor, critic, estimator, optimizer, buffer, collector, schedules)
@@ -127,7 +131,7 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
         counters = restore_training_state(checkpoint, parts)
         log.info("resumed %s at %d frames (%.0f s)", cfg.resume, counters.frames, counters.wall_time_s)
     else:
-        counters = warm_start_training_state(checkpoint, parts, cfg.init_from)
+        counters = warm_start_training_state(checkpoint, parts, cfg.init_from, cfg)
         log.info("fine-tuning %s from %d frames (%.0f s)", cfg.init_from, counters.frames, counters.wall_time_s)
     clock = RunClock(counters.wall_time_s)  # the run's wall-clock seconds; a resumed run continues its checkpoint's
 
@@ -140,7 +144,7 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
     checkpoint_schedule = FrameSchedule(int(cfg.checkpoint.interval_frames))
     result = TrainResult(run_dir, counters.frames, counters.iteration, counters.best_score, None, None, None)
     bar = tqdm(
-        total=total_iterations * frames_per_batch,
+        total=int(done_frames) + remaining_frames,
         initial=counters.frames,
         unit="frames",
         unit_scale=True,
@@ -170,8 +174,10 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
 
             # ---- 3. epochs × minibatches without replacement → AREAPOLoss → Adam with grad-norm clip
             #         (a step whose gradient is not finite is skipped; with algo.target_kl, the updates of this
-            #         batch end at the first minibatch whose approx-KL exceeds 1.5 · target_kl)
+            #         batch end at the first minibatch whose approx-KL exceeds 1.5 · target_kl; before frame
+            #         algo.critic_warmup_until only the critics are stepped)
             buffer.extend(data.reshape(-1).select(*loss_module.in_keys))
+            frozen = actor_parameters if frames_before < cfg.algo.critic_warmup_until else ()  # critic warm-up
             minibatch_means = MinibatchMeans()
             for _ in range(cfg.algo.epochs):
                 for minibatch in buffer:
@@ -180,7 +186,7 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
                         minibatch_means.kl_stopped = True
                         break
                     loss = sum(value for key, value in losses.items() if key.startswith("loss_"))
-                    if gradient_step(loss, optimizer, parameters, cfg.algo.max_grad_norm):
+                    if gradient_step(loss, optimizer, parameters, cfg.algo.max_grad_norm, frozen):
                         minibatch_means.add(losses)
                     else:  # a non-finite loss or gradient: the step is skipped and counted
                         minibatch_means.skipped += 1

@@ -8,13 +8,15 @@ at 0), the run's resolved schedules (``schedules``; older checkpoints lack it: t
 config, and the deployable policy bundle. :func:`restore_training_state`
 puts a freshly built run back into that state, so that on CPU a resumed run continues exactly like an
 uninterrupted one. :func:`warm_start_training_state` (``init_from``, fine-tuning) takes only the learner from a
-checkpoint, into a run whose config may differ.
+checkpoint, into a run whose config may differ, or only the policy (actor and observation statistics) from a shipped
+policy file (``pretrained:<name>``), with a fresh critic; :func:`load_start_state` reads what a run starts from.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -29,12 +31,17 @@ from torchrl.modules import ProbabilisticActor
 from areapo_torchrl.checkpoint import (
     CHECKPOINT_FORMAT_VERSION,
     CHECKPOINT_KIND,
+    PRETRAINED_KIND,
     CheckpointError,
     capture_global_rng_state,
+    load_checkpoint,
+    load_policy_file,
     make_policy_bundle,
+    read_torch_dict,
     restore_global_rng_state,
 )
 from areapo_torchrl.envs.factory import observation_normalizer
+from areapo_torchrl.evaluation.controllers import pretrained_path
 from areapo_torchrl.objectives import AREntropyGAE
 from areapo_torchrl.training.builders import policy_network
 from areapo_torchrl.training.scheduled_values import RunSchedules
@@ -46,6 +53,7 @@ __all__ = [
     "TrainingParts",
     "check_resume_compatible",
     "env_generators",
+    "load_start_state",
     "policy_bundle",
     "pull_worker_statistics",
     "push_worker_statistics",
@@ -91,6 +99,7 @@ ADDED_FIELD_DEFAULTS: dict[str, Any] = {
     "env.action_delay": 0,
     "env.compile_dynamics": False,
     "algo.target_kl": None,
+    "algo.critic_warmup_until": 0,
 }
 
 
@@ -326,24 +335,91 @@ def _load_learner_state(state: Mapping[str, Any], parts: TrainingParts) -> None:
         norm.load_state_dict(state["obs_norm"])
 
 
-def warm_start_training_state(state: Mapping[str, Any], parts: TrainingParts, path: str) -> RunCounters:
-    """Fine-tuning (``init_from``): the learner of a checkpoint (see :func:`_load_learner_state`) in a freshly built
-    run whose config may differ; the env, its generators and the sampler keep this run's own seeded state.
+def load_start_state(cfg: DictConfig) -> dict[str, Any] | None:
+    """What a run starts from: ``resume``'s training checkpoint; ``init_from``'s training checkpoint or shipped
+    policy file (one written by ``export_policy``, or ``pretrained:<name>``); None for a run from scratch.
+
+    A shipped policy file comes back as ``{"kind": PRETRAINED_KIND, "policy", "frames", "iteration", "wall_time_s",
+    "config"}``: its bundle and the counters of the run that trained it."""
+    if cfg.resume:
+        return load_checkpoint(cfg.resume)
+    if not cfg.init_from:
+        return None
+    spec = str(cfg.init_from)
+    path = pretrained_path(spec) if spec.startswith("pretrained:") else Path(spec)
+    if read_torch_dict(path).get("kind") != PRETRAINED_KIND:
+        return load_checkpoint(path)
+    shipped = load_policy_file(path)
+    training = shipped["training"]
+    return {
+        "kind": PRETRAINED_KIND,
+        "policy": shipped["policy"],
+        "frames": int(training.get("frames") or 0),
+        "iteration": int(training.get("iteration") or 0),
+        "wall_time_s": float(training.get("wall_time_s") or 0.0),
+        "config": training.get("config"),
+    }
+
+
+#: the policy-bundle fields a shipped policy must share with the run that fine-tunes it
+_BUNDLE_FIELDS_TO_MATCH = ("robot", "encoding", "max_velocity", "torque_limits", "network")
+
+
+def _matched(value: Any) -> Any:
+    """A bundle field as compared: sequences as lists of floats, a network config without its ``log_std_init``
+    (only the initial weights depend on it, and the shipped weights replace them)."""
+    if isinstance(value, Mapping):
+        return {k: _matched(v) for k, v in value.items() if k != "log_std_init"}
+    if isinstance(value, list | tuple):
+        return [float(v) for v in value]
+    return value
+
+
+def _load_shipped_policy(bundle: Mapping[str, Any], cfg: DictConfig, parts: TrainingParts, path: str) -> None:
+    """The policy network's weights and the observation statistics of a shipped policy, into a fresh run whose
+    policy has the same robot, encoding, v_max, per-joint torque limits and network (CheckpointError otherwise)."""
+    own = policy_bundle(cfg, parts.actor, parts.env)
+    differ = [
+        f"{name}: {bundle.get(name)!r} in {path}, {own[name]!r} in this config"
+        for name in _BUNDLE_FIELDS_TO_MATCH
+        if _matched(bundle.get(name)) != _matched(own[name])
+    ]
+    if (bundle["obs_norm"] is None) != (own["obs_norm"] is None):
+        used = "without" if bundle["obs_norm"] is None else "with"
+        differ.append(f"obs_norm: {path} was trained {used} observation normalisation (env.normalize_observations)")
+    if differ:
+        raise CheckpointError(f"cannot fine-tune the policy in {path} under this config:\n  " + "\n  ".join(differ))
+    policy_network(parts.actor).load_state_dict(bundle["state_dict"])
+    if bundle["obs_norm"] is not None:
+        observation_normalizer(parts.env).load_statistics(bundle["obs_norm"])
+
+
+def warm_start_training_state(
+    state: Mapping[str, Any], parts: TrainingParts, path: str, cfg: DictConfig
+) -> RunCounters:
+    """Fine-tuning (``init_from``) in a freshly built run whose config may differ; the env, its generators and the
+    sampler keep this run's own seeded state. From a training checkpoint it takes the learner (see
+    :func:`_load_learner_state`); from a shipped policy file (:func:`load_start_state`) only the policy and the
+    observation statistics: the critic, Adam and the gains start afresh (``algo.critic_warmup_until`` lets the
+    critic learn the policy's values before the policy moves).
 
     The frame, iteration and wall-time counters continue from the checkpoint's, so a learning curve is in the
     policy's total frames; the best score starts afresh (this run's best.pt is selected on its own evaluations).
     """
-    own_hyperparameters = [{k: v for k, v in g.items() if k != "params"} for g in parts.optimizer.param_groups]
-    try:
-        _load_learner_state(state, parts)
-    except (RuntimeError, ValueError, KeyError) as error:  # shape/key mismatches of load_state_dict
-        first_line = str(error).strip().splitlines()[0]
-        raise CheckpointError(
-            f"cannot warm-start from {path}: its networks, optimiser or observation statistics do not fit this "
-            f"config (network sizes, env.encoding and env.normalize_observations must match): {first_line}"
-        ) from error
-    for group, hyperparameters in zip(parts.optimizer.param_groups, own_hyperparameters):
-        group.update(hyperparameters)  # Adam's moments come from the checkpoint, lr & co. from this config
+    if state.get("kind") == PRETRAINED_KIND:
+        _load_shipped_policy(state["policy"], cfg, parts, path)
+    else:
+        own_hyperparameters = [{k: v for k, v in g.items() if k != "params"} for g in parts.optimizer.param_groups]
+        try:
+            _load_learner_state(state, parts)
+        except (RuntimeError, ValueError, KeyError) as error:  # shape/key mismatches of load_state_dict
+            first_line = str(error).strip().splitlines()[0]
+            raise CheckpointError(
+                f"cannot warm-start from {path}: its networks, optimiser or observation statistics do not fit this "
+                f"config (network sizes, env.encoding and env.normalize_observations must match): {first_line}"
+            ) from error
+        for group, hyperparameters in zip(parts.optimizer.param_groups, own_hyperparameters):
+            group.update(hyperparameters)  # Adam's moments come from the checkpoint, lr & co. from this config
     push_worker_statistics(parts.collector, parts.env)
     return RunCounters(
         frames=int(state["frames"]),

@@ -24,6 +24,8 @@ adam_eps: 1.0e-5          # SB3's PPO default (#networks; the released optimiser
 max_grad_norm: 10.0       # global grad-norm clip over actor + critic (Table I)
 target_kl: null           # SB3's target_kl: a batch's epochs stop at the first minibatch with approx-KL > 1.5 ·
                           #   target_kl (null: never, Table I and the authors' runs; docs/training.md#kl-early-stop)
+critic_warmup_until: 0    # frame count (absolute, as a schedule's `at`) before which only the critics learn: for
+                          #   init_from=pretrained:<name>, whose critic starts afresh (docs/training.md#fine-tuning-a-shipped-policy)
 
 # --- networks (#networks; report text "policy [256, 256], value [512, 512], ReLU")
 policy_hidden_sizes: [256, 256]
