@@ -155,8 +155,9 @@ def test_exported_controller_scores_what_the_policy_scores(
     np.testing.assert_allclose(theirs.score, ours.score, rtol=0, atol=2e-3)  # a few ms of uptime at most (chaos)
     np.testing.assert_array_equal(theirs.n_swingups, ours.n_swingups)
     # the first 2 s of the trajectories agree to float32 round-off grown by the dynamics (measured: 1e-6 rad in
-    # simulation, 4e-5 on the hardware plant, whose Coulomb friction is steep near rest); later, chaos takes over
-    np.testing.assert_allclose(theirs.trajectories.states[:1000], ours.trajectories.states[:1000], atol=1e-4)
+    # simulation; on the hardware plant, whose Coulomb friction is steep near rest, 4e-5 on an Intel box and 2e-4 on
+    # an AMD EPYC one, whose float32 BLAS sums in another order); later, chaos takes over
+    np.testing.assert_allclose(theirs.trajectories.states[:1000], ours.trajectories.states[:1000], atol=1e-3)
 
 
 def test_controller_file_is_a_leaderboard_module_of_numpy_and_double_pendulum_only(tmp_path, abstract_controller):

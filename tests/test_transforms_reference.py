@@ -16,6 +16,10 @@ import torch
 from torchrl.envs.utils import check_env_specs
 
 DATA = Path(__file__).parent / "data"
+#: ``torch.backends.cpu.get_cpu_capability()`` where tests/data/transforms_reference.pt was recorded and checked
+RECORDED_CPU_CAPABILITY = "AVX512"
+EPS64 = torch.finfo(torch.float64).eps
+ULPS_ELSEWHERE = 16  # float64 tolerance on another CPU, in units of eps (relative, and absolute for values near 0)
 
 
 def _load_recorder():
@@ -39,15 +43,23 @@ def test_reference_has_every_scenario(reference):
 
 @pytest.mark.parametrize("name", sorted(recorder.SCENARIOS))
 def test_rollout_is_bit_identical_to_the_reference(reference, name):
+    """Every entry exactly, except float64 entries on a CPU whose vector kernels differ from the recording one's
+    (:data:`RECORDED_CPU_CAPABILITY`): there ATen's float64 ``sin``/``cos`` differ in the last bits for some inputs,
+    so those entries may differ by a few ulps (measured on an AVX2 AMD EPYC: at most 1.5e-15 relative)."""
     torch.set_num_threads(1)
     got, want = recorder.rollout(recorder.SCENARIOS[name]), reference[name]
     assert sorted(got) == sorted(want)
+    recording_cpu = torch.backends.cpu.get_cpu_capability() == RECORDED_CPU_CAPABILITY
     for key, expected in want.items():
         value = got[key]
         assert value.dtype == expected.dtype and value.shape == expected.shape, key
-        if not torch.equal(value, expected):
-            diff = (value != expected).nonzero()
-            raise AssertionError(f"{name}: {key!r} differs from the reference at {len(diff)} entries, first {diff[0]}")
+        if torch.equal(value, expected):
+            continue
+        diff = (value != expected).nonzero()
+        where = f"{name}: {key!r} differs from the reference at {len(diff)} entries, first {diff[0]}"
+        if recording_cpu or value.dtype != torch.float64:
+            raise AssertionError(where)
+        torch.testing.assert_close(value, expected, rtol=ULPS_ELSEWHERE * EPS64, atol=ULPS_ELSEWHERE * EPS64, msg=where)
 
 
 @pytest.mark.parametrize("name", ["acrobot_trig", "pendubot_realaigym", "double_pendulum_trig_iros"])
