@@ -10,6 +10,8 @@ defaults:
 
 algo:
   total_frames: 40_000_000
+  target_kl: 0.02                    # SB3's approx-KL early stop: seed 0 collapsed at 14.7M without it
+                                     #   (docs/training.md#kl-early-stop)
   tau:                               # entropy temperature τ: 1.5 (Table I) → 0.5 → 0.2 → 0.1
     kind: steps
     values: [1.5, 0.5, 0.2, 0.1]
