@@ -107,11 +107,14 @@ def test_the_checks_pass_on_the_released_v3_policy_as_a_stand_in(robot, released
 HARDWARE_LIMITS = {"acrobot": [0.5, 6.0], "pendubot": [6.0, 0.5]}
 
 
-@pytest.mark.parametrize("robot", AI_OLYMPICS_ROBOTS)
-def test_shipped_hardware_policy_drives_both_joints_and_reproduces_its_hardware_scores(robot):
-    """``pretrained:<robot>-hardware``: a two-output bundle (the passive joint's motor up to 0.5 N m) trained on the
-    hardware plant; its file records the hardware-protocol scores of seeds 0-9, and seeds 0-1 reproduce them."""
-    name = f"{robot}-hardware"
+@pytest.mark.parametrize(
+    ("robot", "name"),
+    [("acrobot", "acrobot-hardware"), ("pendubot", "pendubot-hardware"), ("acrobot", "acrobot-hardware-randomized")],
+)
+def test_shipped_hardware_policy_drives_both_joints_and_reproduces_its_hardware_scores(robot, name):
+    """``pretrained:<robot>-hardware`` (and the randomised acrobot fine-tune): a two-output bundle (the passive joint's
+    motor up to 0.5 N m) trained on the hardware plant; its file records the hardware-protocol scores of seeds 0-9,
+    and seeds 0-1 reproduce them."""
     if name not in available_pretrained():
         pytest.skip(f"no pretrained:{name} policy is shipped yet")
     shipped = torch.load(controllers.PRETRAINED_DIR / f"{name}.pt", map_location="cpu", weights_only=True)
