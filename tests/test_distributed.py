@@ -175,11 +175,16 @@ def test_ray_collector_config_is_checked(tmp_path):
 
 
 # ----------------------------------------------------------------------------------------------- sweeps
+SWEEP_FRAMES = 4096
+
+
 @needs_ray
 def test_parallel_sweep_runs_its_jobs_at_once_each_in_its_own_run_dir(tmp_path):
     """`--multirun seed=0,1 hydra/launcher=ray_sweep`: both smoke jobs overlap in time and each writes its own
     config, log and checkpoints."""
-    command = [sys.executable, "recipes/train.py", "--multirun", "seed=0,1", "hydra/launcher=ray_sweep", *TINY]
+    # 16 batches a job (TINY's 4 take ~1.3 s, less than Ray's 1.4 s between the two jobs' starts on a fast box)
+    longer = [o if not o.startswith("algo.total_frames=") else f"algo.total_frames={SWEEP_FRAMES}" for o in TINY]
+    command = [sys.executable, "recipes/train.py", "--multirun", "seed=0,1", "hydra/launcher=ray_sweep", *longer]
     command += ["hydra.launcher.ray.init.num_cpus=2", f"hydra.sweep.dir={tmp_path}"]
     env = {**os.environ, "WANDB_MODE": "offline", "RAY_USAGE_STATS_ENABLED": "0"}
     proc = subprocess.run(command, cwd=PROJECT_ROOT, env=env, capture_output=True, text=True, timeout=400)
@@ -189,7 +194,7 @@ def test_parallel_sweep_runs_its_jobs_at_once_each_in_its_own_run_dir(tmp_path):
     starts, ends = [], []
     for seed, job in enumerate(jobs):
         state = load_checkpoint(job / "checkpoints" / "last.pt")
-        assert state["frames"] == 1024 and state["config"]["seed"] == seed
+        assert state["frames"] == SWEEP_FRAMES and state["config"]["seed"] == seed
         assert (job / "train.log").is_file() and (job / "evaluations.csv").is_file()
         assert f"seed={seed}" in (job / ".hydra" / "overrides.yaml").read_text()
         starts.append((job / ".hydra" / "config.yaml").stat().st_mtime)  # written as the job starts
