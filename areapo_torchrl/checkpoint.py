@@ -94,6 +94,7 @@ __all__ = [
     "capture_global_rng_state",
     "export_policy",
     "load_checkpoint",
+    "load_checkpoint_or_policy_file",
     "load_policy_file",
     "make_policy_bundle",
     "migrate_config",
@@ -393,8 +394,20 @@ def load_policy_file(path: str | os.PathLike) -> dict[str, Any]:
     """Loads and validates a shipped policy file written by :func:`export_policy` (``pretrained/*.pt``): its
     ``policy`` bundle checked by :func:`validate_policy_bundle`, its ``training`` config under today's key names.
     Raises :class:`CheckpointError` naming the path for any other file."""
+    return _validated_policy_file(read_torch_dict(path), Path(path))
+
+
+def load_checkpoint_or_policy_file(path: str | os.PathLike) -> dict[str, Any]:
+    """The file read once: a shipped policy file (kind ``PRETRAINED_KIND``) as :func:`load_policy_file` returns it,
+    anything else as :func:`load_checkpoint` does (or its error)."""
     path = Path(path)
-    shipped = read_torch_dict(path)
+    state = read_torch_dict(path)
+    if state.get("kind") == PRETRAINED_KIND:
+        return _validated_policy_file(state, path)
+    return _validated_checkpoint(state, path)
+
+
+def _validated_policy_file(shipped: Mapping[str, Any], path: Path) -> dict[str, Any]:
     if shipped.get("kind") != PRETRAINED_KIND:
         kind = shipped.get("kind")
         raise CheckpointError(f"{path} is not a shipped policy file (kind {kind!r}, not {PRETRAINED_KIND!r})")
@@ -419,8 +432,10 @@ def load_checkpoint(path: str | os.PathLike, *, map_location: str | torch.device
     missing file and :class:`CheckpointError` (a ``ValueError``) naming the path for a file that is not a torch
     checkpoint or is truncated, lacks keys, or has another format_version.
     """
-    path = Path(path)
-    state = read_torch_dict(path, map_location=map_location)
+    return _validated_checkpoint(read_torch_dict(path, map_location=map_location), Path(path))
+
+
+def _validated_checkpoint(state: Mapping[str, Any], path: Path) -> dict[str, Any]:
     if state.get("kind") != CHECKPOINT_KIND:
         hint = " (it holds a policy bundle: evaluate it, but it cannot resume training)" if "policy" in state else ""
         raise CheckpointError(f"{path} is not an areapo_torchrl training checkpoint{hint}")

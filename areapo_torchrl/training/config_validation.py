@@ -15,7 +15,7 @@ import torch
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from areapo_torchrl.envs.dynamics import INTEGRATORS
-from areapo_torchrl.evaluation.controllers import available_pretrained
+from areapo_torchrl.evaluation.controllers import available_pretrained, pretrained_path
 from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS
 from areapo_torchrl.training.schedules import parse_schedule, schedule_problems
 from areapo_torchrl.transforms.functional import ENCODINGS
@@ -47,7 +47,13 @@ def _is_int(x: Any) -> bool:
 
 
 def _is_pretrained(spec: str) -> bool:
-    return spec.startswith("pretrained:") and spec.split(":", 1)[1] in available_pretrained()
+    if not spec.startswith("pretrained:"):
+        return False
+    try:
+        pretrained_path(spec)
+    except ValueError:
+        return False
+    return True
 
 
 def _is_sequence(x: Any) -> bool:

@@ -113,14 +113,15 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
     kl_stop = KLEarlyStop(cfg.algo.target_kl)  # SB3's target_kl (null: off, Table I)
     frames_per_batch = int(cfg.algo.num_envs * cfg.algo.rollout_steps)
     done_frames, done_iterations = (0, 0) if checkpoint is None else (checkpoint["frames"], checkpoint["iteration"])
+    done_frames, done_iterations = int(done_frames), int(done_iterations)
     # in batches of this run (a fine-tuned checkpoint's iterations may have had another batch size)
-    remaining_iterations = math.ceil(max(cfg.algo.total_frames - int(done_frames), 0) / frames_per_batch)
+    remaining_iterations = math.ceil(max(cfg.algo.total_frames - done_frames, 0) / frames_per_batch)
     if remaining_iterations == 0:
         raise CheckpointError(
             f"{start_from} already holds {done_frames} frames: raise algo.total_frames "
             f"(now {cfg.algo.total_frames}) to continue it"
         )
-    total_iterations = int(done_iterations) + remaining_iterations
+    total_iterations = done_iterations + remaining_iterations
     remaining_frames = remaining_iterations * frames_per_batch
     with GracefulStop.ignored_by_new_processes():  # a Ctrl-C of the terminal then reaches only this process
         collector = make_collector(cfg, env, actor, total_frames=remaining_frames)
@@ -144,7 +145,7 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
     checkpoint_schedule = FrameSchedule(int(cfg.checkpoint.interval_frames))
     result = TrainResult(run_dir, counters.frames, counters.iteration, counters.best_score, None, None, None)
     bar = tqdm(
-        total=int(done_frames) + remaining_frames,
+        total=done_frames + remaining_frames,
         initial=counters.frames,
         unit="frames",
         unit_scale=True,

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import torch
@@ -35,9 +34,8 @@ from areapo_torchrl.checkpoint import (
     CheckpointError,
     capture_global_rng_state,
     load_checkpoint,
-    load_policy_file,
+    load_checkpoint_or_policy_file,
     make_policy_bundle,
-    read_torch_dict,
     restore_global_rng_state,
 )
 from areapo_torchrl.envs.factory import observation_normalizer
@@ -346,10 +344,9 @@ def load_start_state(cfg: DictConfig) -> dict[str, Any] | None:
     if not cfg.init_from:
         return None
     spec = str(cfg.init_from)
-    path = pretrained_path(spec) if spec.startswith("pretrained:") else Path(spec)
-    if read_torch_dict(path).get("kind") != PRETRAINED_KIND:
-        return load_checkpoint(path)
-    shipped = load_policy_file(path)
+    shipped = load_checkpoint_or_policy_file(pretrained_path(spec) if spec.startswith("pretrained:") else spec)
+    if shipped["kind"] != PRETRAINED_KIND:
+        return shipped  # a training checkpoint
     training = shipped["training"]
     return {
         "kind": PRETRAINED_KIND,
