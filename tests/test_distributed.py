@@ -26,6 +26,9 @@ from areapo_torchrl.training import loop
 
 os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
 
+# one xdist worker runs the whole module (pytest -n ... --dist loadgroup): its tests share one Ray instance
+pytestmark = pytest.mark.xdist_group("ray")
+
 HAS_RAY = importlib.util.find_spec("ray") is not None
 needs_ray = pytest.mark.skipif(not HAS_RAY, reason='ray is not installed (pip install -e ".[distributed]")')
 EXTRA = r'pip install -e "\.\[distributed\]"'

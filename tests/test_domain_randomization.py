@@ -223,3 +223,106 @@ def test_config_builds_the_randomised_env():
     assert names[:3] == ["PlantRandomization", "ActionDelay", "GaussianReset"]
     assert env.transform[0].ranges == RANDOMIZATION_PRESETS["robustness_2025"]
     check_env_specs(env)
+
+
+# ----------------------------------------------------------------------------------------- randomisation scale
+def _factors(env: TransformedEnv) -> torch.Tensor:
+    nominal = torch.tensor(MODEL_1_0.as_batch_vector(), dtype=torch.float64)
+    return env.reset()["plant_params"] / nominal
+
+
+def test_scale_shrinks_every_range_towards_the_nominal_plant_with_the_same_draws():
+    full = _factors(_dr_env(32, seed=3, dtype=torch.float64))
+    assert torch.equal(_factors(_dr_env(32, seed=3, dtype=torch.float64, randomization_scale=1.0)), full)
+    half = _factors(_dr_env(32, seed=3, dtype=torch.float64, randomization_scale=0.5))
+    torch.testing.assert_close(half - 1, 0.5 * (full - 1), rtol=0, atol=1e-12)  # u_s = 1 + s·(u − 1), same u
+    env = _dr_env(32, seed=3, dtype=torch.float64, randomization_scale=0.5)
+    env.transform[0].set_scale(0.0)
+    assert torch.equal(_factors(env), torch.ones_like(full))  # s = 0: the nominal plant, bit for bit
+    env.transform[0].set_scale(1.0)
+    assert not torch.equal(_factors(env), torch.ones_like(full))
+
+
+def test_a_zero_scale_builds_no_randomisation():
+    env = _dr_env(4, randomization_scale=0.0)
+    assert not any(isinstance(t, PlantRandomization) for t in env.transform)
+    assert "plant_params" not in env.reset().keys()
+
+
+@pytest.mark.parametrize("scale", [-0.1, 1.5, float("nan"), True, "1"])
+def test_bad_scales_name_the_value_and_the_range(scale):
+    with pytest.raises(ValueError, match=r"randomization_scale: must be a number in \[0, 1\]"):
+        _dr_env(4, randomization_scale=scale)
+    transform = PlantRandomization(MODEL_1_0, RANGES)
+    with pytest.raises(ValueError, match=r"scale: must be a number in \[0, 1\].*got"):
+        transform.set_scale(scale)
+    assert transform.scale == 1.0  # a refused value changes nothing
+
+
+def test_a_scale_schedule_randomises_from_its_frame_on():
+    from areapo_torchrl.training.builders import make_actor_critic, make_estimator, make_loss, make_optimizer
+    from areapo_torchrl.training.scheduled_values import RunSchedules
+
+    cfg = validate_config(
+        compose_config(
+            [
+                "env=hardware2025",
+                "algo.total_frames=16384",
+                "env.randomization.preset=robustness_2025",
+                "env.randomization.scale={kind:steps,values:[0.0,1.0],at:[8192]}",
+            ]
+        )
+    )
+    env = make_env(cfg, num_envs=8)  # built at the schedule's largest value: with the transform
+    randomization = env.transform[0]
+    assert isinstance(randomization, PlantRandomization)
+    actor, critic = make_actor_critic(cfg, env)
+    estimator = make_estimator(cfg, critic)
+    optimizer = make_optimizer(cfg, make_loss(cfg, actor, critic, estimator))
+    schedules = RunSchedules.from_config(cfg)
+    assert schedules.apply(0, optimizer, estimator, env)["env/randomization_scale"] == 0.0
+    nominal = env.reset()["plant_params"]
+    assert torch.equal(nominal, nominal[:1].expand_as(nominal))
+    assert schedules.apply(8192, optimizer, estimator, env)["env/randomization_scale"] == 1.0
+    assert randomization.scale == 1.0 and not torch.equal(env.reset()["plant_params"], nominal)
+
+
+def test_checkpoints_without_a_scale_resume_at_scale_one():
+    from areapo_torchrl.training.scheduled_values import RunSchedules
+
+    saved = RunSchedules.from_config(validate_config(compose_config(["algo.total_frames=16384"]))).state_dict()
+    del saved["env.randomization.scale"]  # a checkpoint written before the field
+    assert RunSchedules.from_state_dict(saved).values(0)["env.randomization.scale"] == 1.0
+
+
+def test_a_resume_may_not_switch_on_a_randomisation_that_its_run_left_out():
+    from areapo_torchrl.training.scheduled_values import RunSchedules, ScheduleExtensionError
+
+    base = ["env=hardware2025", "algo.total_frames=16384", "env.randomization.preset=robustness_2025"]
+    nominal = RunSchedules.from_config(validate_config(compose_config([*base, "env.randomization.scale=0.0"])))
+    later = RunSchedules.from_config(
+        validate_config(compose_config([*base, "env.randomization.scale={kind:steps,values:[0.0,1.0],at:[16384]}"]))
+    )
+    with pytest.raises(ScheduleExtensionError, match=r"env\.randomization\.scale"):
+        nominal.extended_by(later, ["env.randomization.scale"], trained_frames=8192, frames_per_batch=8192)
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("env.randomization.scale=1.5", "env.randomization.scale: must be a number in [0, 1], got 1.5"),
+        (
+            "env.randomization.scale={kind:linear,start:0.0,end:-1.0}",
+            "env.randomization.scale.end: must be a number in [0, 1], got -1.0",
+        ),
+        (
+            "env.randomization.scale={kind:steps,values:[0.0,1.0],at:[8192]}",
+            "env.randomization.scale: must be constant with collector=multi_sync",
+        ),
+    ],
+)
+def test_bad_scale_configs_name_the_field(override, message):
+    extra = ["collector=multi_sync"] if "kind:steps" in override else []
+    with pytest.raises(ConfigError) as error:
+        validate_config(compose_config(["env=hardware2025", "algo.total_frames=16384", override, *extra]))
+    assert message in str(error.value)

@@ -16,6 +16,7 @@ from torchrl.envs.utils import check_env_specs
 from areapo_torchrl.envs import DoublePendulumEnv, PlantParams, make_training_env
 from areapo_torchrl.training.builders import env_kwargs, make_actor_critic, make_env
 from areapo_torchrl.training.config_validation import ConfigError, validate_config
+from areapo_torchrl.training.scheduled_values import RunSchedules
 from areapo_torchrl.transforms import VelocityLimit
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
@@ -245,6 +246,31 @@ def test_the_one_command_hardware_experiment_is_the_three_presets_with_the_hardw
     assert preset["algo"]["lr"] == annealed
     assert preset["algo"]["total_frames"] == {"acrobot": 48_000_000, "pendubot": 56_000_000}[robot]
     validate_config(compose_config([f"+experiment={robot}_hardware"]))
+
+
+def test_the_randomised_acrobot_experiment_is_the_hardware_one_randomised_from_48m_on():
+    """``+experiment=acrobot_hardware_randomized``: the acrobot hardware recipe to 60M frames, with the robustness
+    ranges switched on at 48M (docs/hardware_stage.md#randomisation-from-a-frame-on); nothing else differs."""
+    switch = "{kind:steps,values:[0.0,1.0],at:[48000000]}"
+    preset = OmegaConf.to_container(compose_config(["+experiment=acrobot_hardware_randomized"]), resolve=True)
+    spelled = OmegaConf.to_container(
+        compose_config(
+            [
+                "+experiment=acrobot_hardware",
+                "algo.total_frames=60000000",
+                "env.randomization.preset=robustness_2025",
+                f"env.randomization.scale={switch}",
+            ]
+        ),
+        resolve=True,
+    )
+    assert preset.pop("run_name") == "acrobot_hardware_randomized_seed0"
+    spelled.pop("run_name")
+    assert preset == spelled
+    cfg = validate_config(compose_config(["+experiment=acrobot_hardware_randomized"]))
+    assert env_kwargs(cfg)["randomization"]["preset"] == "robustness_2025"
+    assert env_kwargs(cfg)["randomization_scale"] == 1.0  # built with the transform; nominal plants until 48M
+    assert RunSchedules.from_config(cfg).values(48_000_000 - 8192)["env.randomization.scale"] == 0.0
 
 
 def test_env_compile_dynamics_reaches_the_training_env():

@@ -182,6 +182,7 @@ def test_every_scheduled_value_reaches_its_part():
             "env/reward_q3": 2.0,
             "env/reward_r": 1.0,
             "env/uptime_bonus": 1.0,
+            "env/randomization_scale": 1.0,
         }
     )
     schedules.apply(0, optimizer, estimator, env)

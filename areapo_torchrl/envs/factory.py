@@ -22,6 +22,7 @@ from areapo_torchrl.transforms import (
     UptimeBonus,
     VelocityLimit,
     VelocityNormalization,
+    check_randomization_scale,
     resolve_randomization,
     resolve_reset_std,
 )
@@ -53,6 +54,7 @@ def make_training_env(
     velocity_limit_terminate: bool = True,
     velocity_limit_penalty: float = 0.0,
     randomization: Mapping[str, Sequence[float] | None] | str | None = None,
+    randomization_scale: float = 1.0,
     observation_noise: tuple[float, float] = (0.0, 0.0),
     action_delay: int = 0,
     encoding: str = "realaigym",
@@ -94,6 +96,8 @@ def make_training_env(
     :class:`DoublePendulumEnv`), 0 one action on the actuated joint. ``randomization`` is a preset name of
     :data:`~areapo_torchrl.transforms.RANDOMIZATION_PRESETS` or ``{field: (low, high) factor range}`` (with an
     optional ``"preset"`` entry whose ranges the others replace); see :class:`PlantRandomization`.
+    ``randomization_scale`` s ∈ [0, 1] draws from that fraction of each range (0: the nominal plant, and no
+    randomisation transform at all; a schedule sets it between batches with ``PlantRandomization.set_scale``).
     Keys: ``"observation"`` (policy input), ``"state"`` (raw), ``"action"`` ∈ [−1, 1], ``"reward"``,
     ``"done"``, ``"terminated"``, ``"truncated"``, ``"is_init"`` (+ ``"step_count"`` with a step limit).
 
@@ -122,6 +126,8 @@ def make_training_env(
         randomization = {"preset": randomization}
     randomization = dict(randomization or {})
     ranges = resolve_randomization(randomization.pop("preset", None), randomization)
+    if check_randomization_scale(randomization_scale, "randomization_scale") == 0:
+        ranges = {}
     noise = ObservationNoise(*observation_noise)  # validates the arguments even when σ = 0
     if isinstance(action_delay, bool) or not isinstance(action_delay, int) or action_delay < 0:
         raise ValueError(f"action_delay must be an integer >= 0 (control steps; 0 = none), got {action_delay!r}")
@@ -142,7 +148,7 @@ def make_training_env(
     )
     transforms: list[Transform] = []
     if ranges:
-        transforms.append(PlantRandomization(base.plant, ranges))
+        transforms.append(PlantRandomization(base.plant, ranges, scale=randomization_scale))
     if action_delay:
         transforms.append(ActionDelay(action_delay))
     transforms.append(GaussianReset(reset_mean, reset_std))

@@ -73,7 +73,8 @@ def env_kwargs(cfg: DictConfig) -> dict[str, Any]:
         "velocity_limit": None if limit.get("limit") is None else float(limit["limit"]),
         "velocity_limit_terminate": bool(limit.get("terminate", True)),
         "velocity_limit_penalty": float(limit.get("penalty", 0.0)),
-        "randomization": OmegaConf.to_container(env.randomization) if env.get("randomization") else None,
+        "randomization": _randomization_ranges(env),
+        "randomization_scale": build_value(cfg, "env.randomization.scale"),
         "observation_noise": tuple(
             float((env.get("observation_noise") or {}).get(k, 0.0)) for k in ("angle_std", "velocity_std")
         ),
@@ -86,6 +87,15 @@ def env_kwargs(cfg: DictConfig) -> dict[str, Any]:
         "device": cfg.device.name,
         "compile_dynamics": bool(env.get("compile_dynamics", False)),
     }
+
+
+def _randomization_ranges(env: DictConfig) -> dict[str, Any] | None:
+    """``env.randomization`` without its ``scale`` (which ``env_kwargs`` passes as ``randomization_scale``)."""
+    if not env.get("randomization"):
+        return None
+    ranges = OmegaConf.to_container(env.randomization, resolve=True)
+    ranges.pop("scale", None)
+    return ranges
 
 
 def worker_seed(seed: int, worker: int) -> int:

@@ -311,7 +311,14 @@ def validate_config(cfg: DictConfig) -> DictConfig:
     return cfg
 
 
-_ENV_SCHEDULES = ("env.p_trunc", "env.reward.alpha", "env.reward.q", "env.reward.r", "env.reward.uptime_bonus")
+_ENV_SCHEDULES = (
+    "env.p_trunc",
+    "env.reward.alpha",
+    "env.reward.q",
+    "env.reward.r",
+    "env.reward.uptime_bonus",
+    "env.randomization.scale",
+)
 
 
 def _changes(value: Any, name: str, total_frames: Any) -> bool:
@@ -336,6 +343,10 @@ def _check_randomization(c: _Checker) -> None:
         c.errors.append(f"env.randomization: must be a mapping of factor ranges, got {block!r}")
         return
     spec = OmegaConf.to_container(block, resolve=True)
+    if "scale" in spec:
+        until = c.get("algo.total_frames")
+        c.schedule("env.randomization.scale", lambda v: 0 <= v <= 1, "a number in [0, 1]", until=until)
+    spec.pop("scale", None)
     preset = spec.pop("preset", None)
     if preset is not None and preset not in RANDOMIZATION_PRESETS:
         allowed = sorted(RANDOMIZATION_PRESETS)

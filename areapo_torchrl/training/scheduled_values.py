@@ -2,8 +2,9 @@
 
 :data:`SCHEDULED_FIELDS`: the Adam learning rate ``algo.lr`` (every param group), the entropy temperature
 ``algo.tau`` (the estimator's τ), and the env's ``env.p_trunc`` (:class:`BernoulliTruncation`), reward weights
-``env.reward.alpha`` / ``q`` / ``r`` (:class:`QuadraticCostReward`) and uptime bonus ``env.reward.uptime_bonus``
-(:class:`UptimeBonus`). Each is a plain value or a schedule (:mod:`areapo_torchrl.training.schedules`).
+``env.reward.alpha`` / ``q`` / ``r`` (:class:`QuadraticCostReward`), uptime bonus ``env.reward.uptime_bonus``
+(:class:`UptimeBonus`) and the domain randomisation's scale ``env.randomization.scale`` (:class:`PlantRandomization`).
+Each is a plain value or a schedule (:mod:`areapo_torchrl.training.schedules`).
 
 The env is built with each scheduled value's largest (so that a transform the schedule ever needs, omitted at 0,
 is there); :meth:`RunSchedules.apply` then sets every value for the frames collected so far, before each batch.
@@ -15,7 +16,8 @@ the new schedule gives from scratch, batch for batch (:meth:`RunSchedules.extend
 fields too: the resumed env is built from the new schedule's largest value, and a transform that the checkpoint's run
 omitted at 0 (the uptime bonus) adds exactly 0 wherever the two schedules agree. The one exception is a truncation
 probability extended from a constant 0: its transform would draw from the env's generator, which the checkpoint's
-run did not, so that resume is refused.
+run did not, so that resume is refused; so is a randomisation scale extended from a constant 0 (no randomisation
+transform, and a base env without per-env parameters).
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from torchrl.envs import EnvBase, TransformedEnv
 from areapo_torchrl.checkpoint import CheckpointError
 from areapo_torchrl.objectives.functional import check_temperature
 from areapo_torchrl.training.schedules import Schedule, Value, parse_schedule
-from areapo_torchrl.transforms import BernoulliTruncation, QuadraticCostReward, UptimeBonus
+from areapo_torchrl.transforms import BernoulliTruncation, PlantRandomization, QuadraticCostReward, UptimeBonus
 
 if TYPE_CHECKING:
     from areapo_torchrl.objectives import AREntropyGAE
@@ -51,13 +53,15 @@ __all__ = [
 @dataclass(frozen=True)
 class ScheduledField:
     """A config field that may follow a schedule: its name, the metric it is logged as, its size (None for a
-    number, else the length of a list), and whether the transform it sets, which the env factory leaves out at 0,
-    draws random numbers (from the base env's generator, so that adding it changes every later draw)."""
+    number, else the length of a list), whether the transform it sets, which the env factory leaves out at 0,
+    draws random numbers (from the base env's generator, so that adding it changes every later draw), and, for a
+    field added after checkpoints first saved schedules, the constant that reproduces those checkpoints' runs."""
 
     name: str
     metric: str
     size: int | None = None
     transform_draws: bool = False
+    added_default: Value | None = None
 
     @property
     def is_env(self) -> bool:
@@ -72,6 +76,7 @@ SCHEDULED_FIELDS: tuple[ScheduledField, ...] = (
     ScheduledField("env.reward.q", "env/reward_q", size=4),
     ScheduledField("env.reward.r", "env/reward_r"),
     ScheduledField("env.reward.uptime_bonus", "env/uptime_bonus"),
+    ScheduledField("env.randomization.scale", "env/randomization_scale", transform_draws=True, added_default=1.0),
 )
 _FIELDS = {f.name: f for f in SCHEDULED_FIELDS}
 
@@ -84,7 +89,10 @@ class ScheduleExtensionError(CheckpointError):
 
 
 def _spec(cfg: DictConfig, name: str) -> Any:
+    """Field ``name`` of ``cfg`` as plain data; a field added since the config was written: its ``added_default``."""
     node = OmegaConf.select(cfg, name)
+    if node is None and _FIELDS[name].added_default is not None:
+        return _FIELDS[name].added_default
     return OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
 
 
@@ -127,8 +135,9 @@ class RunSchedules:
 
     @classmethod
     def from_state_dict(cls, state: Mapping[str, Any]) -> RunSchedules:
-        """Schedules saved by :meth:`state_dict`."""
-        return cls({name: parse_schedule(spec, name=name, size=_FIELDS[name].size) for name, spec in state.items()})
+        """Schedules saved by :meth:`state_dict` (a field added since: its ``added_default``, constant)."""
+        specs = {f.name: f.added_default for f in SCHEDULED_FIELDS if f.added_default is not None} | dict(state)
+        return cls({name: parse_schedule(spec, name=name, size=_FIELDS[name].size) for name, spec in specs.items()})
 
     def state_dict(self) -> dict[str, dict[str, Any]]:
         return {name: schedule.to_dict() for name, schedule in self.schedules.items()}
@@ -206,6 +215,8 @@ def _set_env_values(env: EnvBase, values: Mapping[str, Value]) -> None:
         )
     for transform in _transforms(env, UptimeBonus):
         transform.set_bonus(values["env.reward.uptime_bonus"])
+    for transform in _transforms(env, PlantRandomization):
+        transform.set_scale(values["env.randomization.scale"])
 
 
 def resume_may_extend(checkpoint: Mapping[str, Any]) -> tuple[str, ...]:

@@ -92,6 +92,7 @@ ADDED_FIELD_DEFAULTS: dict[str, Any] = {
     "env.velocity_limit.terminate": True,
     "env.velocity_limit.penalty": 0.0,
     **{f"env.randomization.{k}": None for k in ("preset", "m", "r", "I", "Ir", "b", "cf", "torque_gain")},
+    "env.randomization.scale": 1.0,
     "env.observation_noise.angle_std": 0.0,
     "env.observation_noise.velocity_std": 0.0,
     "env.action_delay": 0,

@@ -18,6 +18,7 @@ from areapo_torchrl.transforms.plant_randomization import (
     RANDOMIZED_FIELDS,
     PlantRandomization,
     check_randomization_ranges,
+    check_randomization_scale,
     resolve_randomization,
 )
 from areapo_torchrl.transforms.quadratic_cost_reward import REWARD_PRESETS, QuadraticCostReward
@@ -56,6 +57,7 @@ __all__ = [
     "VelocityLimit",
     "VelocityNormalization",
     "check_randomization_ranges",
+    "check_randomization_scale",
     "resolve_randomization",
     "resolve_reset_std",
     "velocity_violation",

@@ -9,6 +9,11 @@ drawn at every reset of that env, and written to the base env's ``"plant_params"
 own parameters in one batched call (no loop over envs). Fields: masses ``m``, centre-of-mass distances ``r``, link
 inertias ``I``, motor inertia ``Ir``, viscous damping ``b``, Coulomb friction ``cf`` and the torque gain
 ``torque_gain`` (nominal 1: the motors apply k·τ). Link lengths, gear ratio and gravity stay nominal.
+
+A scale s ∈ [0, 1] (:meth:`PlantRandomization.set_scale`, e.g. from a schedule over training frames) shrinks every
+range towards the nominal plant, ``u_s = 1 + s·(u − 1)``: s = 1 draws from the ranges as given, s = 0 gives the
+nominal plant exactly. The uniform draws are the same whatever s, so a scale changes the plants, not the random
+stream (docs/hardware_stage.md#randomisation-from-a-frame-on).
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ __all__ = [
     "RANDOMIZED_FIELDS",
     "PlantRandomization",
     "check_randomization_ranges",
+    "check_randomization_scale",
     "resolve_randomization",
 ]
 
@@ -82,6 +88,15 @@ def check_randomization_ranges(ranges: Mapping[str, Range], prefix: str = "") ->
     return out
 
 
+def check_randomization_scale(scale: float, name: str = "scale") -> float:
+    """``scale`` as a float; raises ValueError naming ``name`` unless it is a finite number in [0, 1]."""
+    if not _is_number(scale) or not (math.isfinite(scale) and 0 <= scale <= 1):
+        raise ValueError(
+            f"{name}: must be a number in [0, 1] (the fraction of each factor range; 0 = nominal), got {scale!r}"
+        )
+    return float(scale)
+
+
 def resolve_randomization(
     preset: str | None = None, ranges: Mapping[str, Range] | None = None, prefix: str = ""
 ) -> dict[str, tuple[float, float]]:
@@ -104,6 +119,7 @@ class PlantRandomization(RandomTransformMixin, Transform):
         ranges: ``{field: (low, high)}`` factor ranges for fields of :data:`RANDOMIZED_FIELDS` (entries may be
             None: nominal); see :func:`check_randomization_ranges` for what is allowed.
         params_key: the base env's per-env parameter entry.
+        scale: s ∈ [0, 1], the fraction of each range drawn from (module docstring; :meth:`set_scale`).
         seed / generator: the transform's own random stream; without either it draws from its base env's
             ``generator`` (so ``env.set_seed`` reseeds it), else from torch's global RNG.
 
@@ -118,6 +134,7 @@ class PlantRandomization(RandomTransformMixin, Transform):
         ranges: Mapping[str, Range],
         *,
         params_key: NestedKey = "plant_params",
+        scale: float = 1.0,
         seed: int | None = None,
         generator: torch.Generator | None = None,
     ):
@@ -135,19 +152,27 @@ class PlantRandomization(RandomTransformMixin, Transform):
         self.register_buffer("nominal_values", torch.tensor(nominal.as_batch_vector(), dtype=torch.float64))
         self.register_buffer("factor_low", low)
         self.register_buffer("factor_width", high - low)
+        self.set_scale(scale)
         self.init_random_stream(seed, generator)
 
+    def set_scale(self, scale: float) -> None:
+        """Sets s ∈ [0, 1] (e.g. from a schedule, between batches): later resets draw ``u_s = 1 + s·(u − 1)``."""
+        self.scale = check_randomization_scale(scale)
+
     def sample(self, shape: Sequence[int], device: torch.device) -> torch.Tensor:
-        """Plant rows [*shape, 16] (float64): ``nominal · (low + (high − low)·u)``, u ~ U[0, 1) per entry (the
-        env stores them in its dtype)."""
+        """Plant rows [*shape, 16] (float64): ``nominal · (low_s + width_s·u)``, u ~ U[0, 1) per entry, with
+        ``low_s = 1 + s·(low − 1)`` and ``width_s = s·(high − low)`` (at s = 1 the ranges' own ``low`` and
+        ``high − low``, bit for bit; at s = 0 exactly 1). The env stores the rows in its dtype."""
         u = torch.rand(
             (*shape, self.nominal_values.numel()),
             generator=self.random_generator(device),
             dtype=torch.float64,
             device=device,
         )
-        factor = self.factor_low.to(device) + self.factor_width.to(device) * u
-        return self.nominal_values.to(device) * factor
+        low, width = self.factor_low.to(device), self.factor_width.to(device)
+        if self.scale != 1:
+            low, width = 1 + self.scale * (low - 1), self.scale * width
+        return self.nominal_values.to(device) * (low + width * u)
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
         params = tensordict_reset.get(self.params_key, None)
@@ -167,4 +192,4 @@ class PlantRandomization(RandomTransformMixin, Transform):
         raise RuntimeError(f"{type(self).__name__} acts at env resets only; use it inside a TransformedEnv")
 
     def __repr__(self) -> str:
-        return f"{type(self).__name__}(ranges={self.ranges})"
+        return f"{type(self).__name__}(ranges={self.ranges}, scale={self.scale})"

@@ -34,6 +34,8 @@ randomization:            # domain randomisation (PlantRandomization): each env'
   b: null                 # viscous damping (low >= 0)
   cf: null                # Coulomb friction (low >= 0)
   torque_gain: null       # motor torque gain k (τ_applied = k·τ; low > 0)
+  scale: 1.0              # s ∈ [0, 1], or a schedule over frames: draws u_s = 1 + s·(u − 1), 0 = the nominal plant
+                          #   (docs/hardware_stage.md#randomisation-from-a-frame-on)
 observation_noise:        # the policy sees state + N(0, σ²) (ObservationNoise), fresh every step; 0 = off
   angle_std: 0.0          # σ_q [rad]
   velocity_std: 0.0       # σ_q̇ [rad/s]
