@@ -323,6 +323,13 @@ def test_a_resume_may_not_switch_on_a_randomisation_that_its_run_left_out():
 )
 def test_bad_scale_configs_name_the_field(override, message):
     extra = ["collector=multi_sync"] if "kind:steps" in override else []
+    base = ["env=hardware2025", "algo.total_frames=16384", "env.randomization.preset=robustness_2025"]
     with pytest.raises(ConfigError) as error:
-        validate_config(compose_config(["env=hardware2025", "algo.total_frames=16384", override, *extra]))
+        validate_config(compose_config([*base, override, *extra]))
     assert message in str(error.value)
+
+
+def test_a_scale_without_a_range_is_refused():
+    with pytest.raises(ConfigError, match=r"env\.randomization\.scale: 0\.5 scales no range"):
+        validate_config(compose_config(["env=hardware2025", "env.randomization.scale=0.5"]))
+    validate_config(compose_config(["env=hardware2025"]))  # the default 1.0 with no range: no randomisation

@@ -356,6 +356,13 @@ def _check_randomization(c: _Checker) -> None:
             check_randomization_ranges({name: value}, prefix="env.randomization.")
         except ValueError as e:
             c.errors.append(str(e))
+    scale = block.get("scale", 1.0)
+    if scale != 1.0 and preset is None and all(value is None for value in spec.values()):
+        c.errors.append(
+            f"env.randomization.scale: {OmegaConf.to_container(scale) if OmegaConf.is_config(scale) else scale!r} "
+            "scales no range (env.randomization.preset and every field are null); set a preset or a range, "
+            "or leave scale at 1.0"
+        )
 
 
 def _is_known_plant(name: Any) -> bool:
