@@ -33,6 +33,7 @@ MUST_HAVE_EXAMPLES = [
     "areapo_torchrl.transforms.QuadraticCostReward",
     "areapo_torchrl.transforms.UptimeBonus",
     "areapo_torchrl.transforms.RunningObservationNorm",
+    "areapo_torchrl.transforms.PlantRandomization",
     "areapo_torchrl.objectives.AREntropyGAE",
     "areapo_torchrl.objectives.AREAPOLoss",
     "areapo_torchrl.modules.make_actor",

@@ -126,6 +126,19 @@ class PlantRandomization(RandomTransformMixin, Transform):
     The base env must be made with ``per_env_params=True``. A partial reset draws only for the rows flagged by
     ``"_reset"`` (torchrl keeps only those rows of the reset data; the others are placeholders), so every env keeps
     its plant for a whole episode.
+
+    Example:
+        >>> from areapo_torchrl.envs import PLANT_VECTOR_FIELDS, make_training_env
+        >>> env = make_training_env("acrobot", 3, plant="design_C.1/model_1.0", passive_torque_limit=0.5,
+        ...                         randomization="robustness_2025", seed=0)
+        >>> randomization = env.transform[0]  # PlantRandomization, first in the training env's transforms
+        >>> m1 = PLANT_VECTOR_FIELDS.index("m1")
+        >>> factors = env.reset()["plant_params"][:, m1] / env.base_env.plant.m[0]  # one per env, in [0.8, 1.2]
+        >>> bool(((factors >= 0.8) & (factors <= 1.2)).all()), len(set(factors.tolist()))
+        (True, 3)
+        >>> randomization.set_scale(0.0)  # e.g. a schedule's value before its frame: the nominal plant
+        >>> env.reset()["plant_params"][:, m1] / env.base_env.plant.m[0]
+        tensor([1., 1., 1.])
     """
 
     def __init__(
