@@ -17,13 +17,15 @@ bundles, and theirs follow from ``robot`` and ``max_torque``.
 A **shipped policy file** (``areapo_torchrl/pretrained/<robot>.pt``, written by :func:`export_policy`) is
 ``{"format_version": 1, "kind": "areapo_torchrl.pretrained_policy", "policy": bundle, "training": {...},
 "evaluation": None | {...}}``: the bundle plus where it came from (frames, iterations, wall time, best
-periodic-evaluation score and the run's config) and, optionally, its measured RealAI scores. It is a few hundred
+periodic-evaluation score, the run's config, and ``started_from``: the fine-tunes the run continued, oldest first,
+each ``{"init_from", "frames", "config"}``, empty for a run from scratch) and, optionally, its measured RealAI
+scores. It is a few hundred
 kB, where a training checkpoint (critic and optimiser included) is about 4 MB.
 
 A **training checkpoint** is a dict with everything a run needs to continue bit for bit on CPU: actor,
 critic, optimiser, estimator gains and trace, observation-normalisation statistics, RNG states, the
-collector's carried env state, frame count, the config, and the bundle under ``"policy"`` (so
-``load_controller(path)`` deploys it).
+collector's carried env state, frame count, the config, the lineage ``"started_from"`` (as in a shipped file;
+optional on reading), and the bundle under ``"policy"`` (so ``load_controller(path)`` deploys it).
 
 Every value is a tensor or a plain python container of tensors/str/int/float/bool/None, so checkpoints load
 with ``torch.load(..., weights_only=True)``: nothing in a checkpoint can execute code. Writes are atomic
@@ -50,7 +52,7 @@ POLICY_BUNDLE_FORMAT_VERSION = 1
 CHECKPOINT_KIND = "areapo_torchrl.training_checkpoint"
 PRETRAINED_KIND = "areapo_torchrl.pretrained_policy"
 #: the training checkpoint's entries a shipped policy file keeps under "training"
-PRETRAINED_TRAINING_KEYS = ("frames", "iteration", "wall_time_s", "best_score", "config")
+PRETRAINED_TRAINING_KEYS = ("frames", "iteration", "wall_time_s", "best_score", "config", "started_from")
 
 POLICY_BUNDLE_KEYS = (
     "format_version",
@@ -454,6 +456,14 @@ def _validated_checkpoint(state: Mapping[str, Any], path: Path) -> dict[str, Any
     return state
 
 
+def _migrated_entry(entry: Mapping[str, Any]) -> dict[str, Any]:
+    """A ``started_from`` entry with its config under today's key names."""
+    entry = dict(entry)
+    if isinstance(entry.get("config"), Mapping):
+        entry["config"] = migrate_config(entry["config"])
+    return entry
+
+
 def export_policy(
     checkpoint: str | os.PathLike | Mapping[str, Any],
     path: str | os.PathLike,
@@ -477,6 +487,7 @@ def export_policy(
     training = {key: state.get(key) for key in PRETRAINED_TRAINING_KEYS}
     if isinstance(training["config"], Mapping):
         training["config"] = migrate_config(training["config"])
+    training["started_from"] = [_migrated_entry(entry) for entry in training["started_from"] or ()]
     shipped = {
         "format_version": POLICY_BUNDLE_FORMAT_VERSION,
         "kind": PRETRAINED_KIND,

@@ -151,6 +151,7 @@ def test_exported_policy_file_keeps_the_bundle_and_the_training_record_only(tmp_
         "wall_time_s": 12.5,
         "best_score": 0.7,
         "config": {"seed": 0},
+        "started_from": [],  # a checkpoint written before the lineage record: a run from scratch
     }
     torch.testing.assert_close(shipped["policy"]["state_dict"], state["policy"]["state_dict"])
     assert "actor" not in shipped and "optimizer" not in shipped

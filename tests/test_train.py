@@ -20,7 +20,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from areapo_torchrl.checkpoint import CheckpointError, load_checkpoint
+from areapo_torchrl.checkpoint import CheckpointError, export_policy, load_checkpoint
 from areapo_torchrl.evaluation import PolicyController, load_controller
 from areapo_torchrl.evaluation.evaluation_log import EVALUATIONS_CSV, read_evaluation_log
 from areapo_torchrl.modules.networks import PolicyNetwork
@@ -464,6 +464,30 @@ def test_fine_tuning_starts_from_the_learner_under_a_new_config(tiny_runs, tmp_p
         run_dir=tmp_path / "resumed",
     )
     assert resumed.frames == 1024
+
+
+def test_checkpoints_and_shipped_files_record_the_fine_tunes_they_continue(tiny_runs, tmp_path):
+    """``started_from``: none for a run from scratch; a fine-tune adds its start file; resume keeps it; an exported
+    file carries it, so a fine-tune of a shipped file records the whole chain."""
+    half = tiny_runs[1]
+    for run in tiny_runs:
+        assert load_checkpoint(run.last_checkpoint)["started_from"] == []  # from scratch, resumed or not
+    first = compose_config([*TINY, "algo.total_frames=768", f"init_from={half.last_checkpoint}"])
+    tuned = train(first, run_dir=tmp_path / "tuned")
+    (entry,) = load_checkpoint(tuned.last_checkpoint)["started_from"]
+    assert (entry["init_from"], entry["frames"]) == (str(half.last_checkpoint), 512)
+    assert entry["config"] == load_checkpoint(half.last_checkpoint)["config"]
+    again = compose_config([*TINY, "algo.total_frames=1024", f"resume={tuned.last_checkpoint}"])
+    longer = train(again, run_dir=tmp_path / "tuned")
+    assert load_checkpoint(longer.last_checkpoint)["started_from"] == [entry]  # a resume adds nothing
+    shipped = export_policy(longer.last_checkpoint, tmp_path / "tuned.pt")
+    assert torch.load(shipped, weights_only=True)["training"]["started_from"] == [entry]
+    second = train(
+        compose_config([*TINY, "algo.total_frames=1280", f"init_from={shipped}"]), run_dir=tmp_path / "second"
+    )
+    chain = load_checkpoint(second.last_checkpoint)["started_from"]
+    assert [(e["init_from"], e["frames"]) for e in chain] == [(str(half.last_checkpoint), 512), (str(shipped), 1024)]
+    assert chain[1]["config"]["init_from"] is None  # the resumed fine-tune's own config, as recorded in its file
 
 
 def test_fine_tuning_refuses_mismatched_networks_and_resume_together(tiny_runs, tmp_path):

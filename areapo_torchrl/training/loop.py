@@ -67,6 +67,7 @@ from areapo_torchrl.training.state import (
     policy_bundle,
     pull_worker_statistics,
     restore_training_state,
+    run_lineage,
     training_state,
     warm_start_training_state,
 )
@@ -134,6 +135,7 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
     else:
         counters = warm_start_training_state(checkpoint, parts, cfg.init_from, cfg)
         log.info("fine-tuning %s from %d frames (%.0f s)", cfg.init_from, counters.frames, counters.wall_time_s)
+    started_from = run_lineage(cfg, checkpoint)  # the fine-tunes this run continues, as its checkpoints record
     clock = RunClock(counters.wall_time_s)  # the run's wall-clock seconds; a resumed run continues its checkpoint's
 
     # ---- around the loop: evaluation, logging, checkpoints, progress bar
@@ -156,7 +158,7 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
     def write_checkpoint(name: str) -> Path:
         pull_worker_statistics(collector, env)
         counters.wall_time_s = clock.seconds()
-        return save_checkpoint(training_state(cfg, counters, parts), checkpoint_dir / name)
+        return save_checkpoint(training_state(cfg, counters, parts, started_from=started_from), checkpoint_dir / name)
 
     stop = GracefulStop().install()  # SIGINT / SIGTERM: stop after this iteration, with last.pt written
     try:

@@ -56,6 +56,7 @@ __all__ = [
     "pull_worker_statistics",
     "push_worker_statistics",
     "restore_training_state",
+    "run_lineage",
     "training_state",
     "warm_start_training_state",
 ]
@@ -233,9 +234,11 @@ def push_worker_statistics(collector: BaseCollector, env: EnvBase) -> None:
 
 
 # --------------------------------------------------------------------------------------------- save
-def training_state(cfg: DictConfig, counters: RunCounters, parts: TrainingParts) -> dict[str, Any]:
-    """The checkpoint dict (keys ``areapo_torchrl.checkpoint.CHECKPOINT_KEYS``, ``wall_time_s`` and, with
-    ``parts.schedules``, ``schedules``), tensors cloned to CPU.
+def training_state(
+    cfg: DictConfig, counters: RunCounters, parts: TrainingParts, *, started_from: Sequence[Mapping[str, Any]] = ()
+) -> dict[str, Any]:
+    """The checkpoint dict (keys ``areapo_torchrl.checkpoint.CHECKPOINT_KEYS``, ``wall_time_s``, ``started_from``
+    (:func:`run_lineage`) and, with ``parts.schedules``, ``schedules``), tensors cloned to CPU.
 
     With a multi-process collector, call :func:`pull_worker_statistics` first.
     """
@@ -264,6 +267,7 @@ def training_state(cfg: DictConfig, counters: RunCounters, parts: TrainingParts)
             "sampler": dict(parts.buffer.sampler.state_dict()),
         },
         "policy": policy_bundle(cfg, actor, env),
+        "started_from": [dict(entry) for entry in started_from],
     }
     if parts.schedules is not None:
         state["schedules"] = parts.schedules.state_dict()
@@ -356,7 +360,23 @@ def load_start_state(cfg: DictConfig) -> dict[str, Any] | None:
         "iteration": int(training.get("iteration") or 0),
         "wall_time_s": float(training.get("wall_time_s") or 0.0),
         "config": training.get("config"),
+        "started_from": list(training.get("started_from") or ()),
     }
+
+
+def run_lineage(cfg: DictConfig, checkpoint: Mapping[str, Any] | None) -> list[dict[str, Any]]:
+    """The runs this run continues, oldest first, as its checkpoints record them (``"started_from"``): one entry
+    ``{"init_from", "frames", "config"}`` per fine-tune in the chain (the file or ``pretrained:<name>`` it started
+    from, that file's frames and its training config). A run from scratch has none; a resumed run keeps its
+    checkpoint's; a fine-tune (``init_from``) has its start file's, then that file. A file written before this
+    record existed counts as a run from scratch, so its chain is only as long as what was recorded."""
+    if checkpoint is None:
+        return []
+    inherited = [dict(entry) for entry in checkpoint.get("started_from") or ()]
+    if cfg.resume:
+        return inherited
+    start = {"init_from": str(cfg.init_from), "frames": int(checkpoint["frames"]), "config": checkpoint.get("config")}
+    return [*inherited, start]
 
 
 #: the policy-bundle fields a shipped policy must share with the run that fine-tunes it
