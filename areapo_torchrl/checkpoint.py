@@ -107,7 +107,8 @@ __all__ = [
 ]
 
 #: Training-config keys renamed since checkpoints were first written (old dotted name → new dotted name).
-#: :func:`load_checkpoint` and :func:`export_policy` apply it to a checkpoint's config (:func:`migrate_config`), so
+#: :func:`load_checkpoint`, :func:`load_policy_file` and :func:`export_policy` apply it to a file's config and to the
+#: configs of its ``started_from`` entries (:func:`migrate_config`), so
 #: ``resume=`` / ``init_from=`` of an older checkpoint compare and read it under today's names.
 RENAMED_CONFIG_KEYS: dict[str, str] = {
     "algo.vf_coef": "algo.critic_coeff",  # torchrl's loss argument names (ClipPPOLoss, AREAPOLoss)
@@ -420,10 +421,7 @@ def _validated_policy_file(shipped: Mapping[str, Any], path: Path) -> dict[str, 
         )
     shipped = dict(shipped)
     shipped["policy"] = validate_policy_bundle(shipped.get("policy"), source=str(path))
-    training = dict(shipped.get("training") or {})
-    if isinstance(training.get("config"), Mapping):
-        training["config"] = migrate_config(training["config"])
-    shipped["training"] = training
+    shipped["training"] = _record_under_current_names(shipped.get("training") or {})
     return shipped
 
 
@@ -450,18 +448,18 @@ def _validated_checkpoint(state: Mapping[str, Any], path: Path) -> dict[str, Any
     if missing:
         raise CheckpointError(f"{path}: checkpoint is missing keys {missing}")
     validate_policy_bundle(state["policy"], source=str(path))
-    state = dict(state)
-    if isinstance(state["config"], Mapping):
-        state["config"] = migrate_config(state["config"])
-    return state
+    return _record_under_current_names(state)
 
 
-def _migrated_entry(entry: Mapping[str, Any]) -> dict[str, Any]:
-    """A ``started_from`` entry with its config under today's key names."""
-    entry = dict(entry)
-    if isinstance(entry.get("config"), Mapping):
-        entry["config"] = migrate_config(entry["config"])
-    return entry
+def _record_under_current_names(record: Mapping[str, Any]) -> dict[str, Any]:
+    """A copy of a checkpoint or of a shipped file's ``training`` record with its ``config``, and the config of each
+    ``started_from`` entry (a null list becomes ``[]``), under today's key names (:func:`migrate_config`)."""
+    record = dict(record)
+    if isinstance(record.get("config"), Mapping):
+        record["config"] = migrate_config(record["config"])
+    if "started_from" in record:
+        record["started_from"] = [_record_under_current_names(entry) for entry in record["started_from"] or ()]
+    return record
 
 
 def export_policy(
@@ -484,10 +482,7 @@ def export_policy(
     bundle = validate_policy_bundle(state["policy"], source=source)
     if robot is not None and bundle["robot"] != robot:
         raise CheckpointError(f"{source} holds a {bundle['robot']} policy, not a {robot} one")
-    training = {key: state.get(key) for key in PRETRAINED_TRAINING_KEYS}
-    if isinstance(training["config"], Mapping):
-        training["config"] = migrate_config(training["config"])
-    training["started_from"] = [_migrated_entry(entry) for entry in training["started_from"] or ()]
+    training = _record_under_current_names({key: state.get(key) for key in PRETRAINED_TRAINING_KEYS})
     shipped = {
         "format_version": POLICY_BUNDLE_FORMAT_VERSION,
         "kind": PRETRAINED_KIND,

@@ -17,6 +17,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from areapo_torchrl.envs.dynamics import INTEGRATORS
 from areapo_torchrl.evaluation.controllers import available_pretrained, pretrained_path
 from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS
+from areapo_torchrl.training.scheduled_values import SCHEDULED_FIELDS
 from areapo_torchrl.training.schedules import parse_schedule, schedule_problems
 from areapo_torchrl.transforms.functional import ENCODINGS
 
@@ -311,14 +312,7 @@ def validate_config(cfg: DictConfig) -> DictConfig:
     return cfg
 
 
-_ENV_SCHEDULES = (
-    "env.p_trunc",
-    "env.reward.alpha",
-    "env.reward.q",
-    "env.reward.r",
-    "env.reward.uptime_bonus",
-    "env.randomization.scale",
-)
+_ENV_SCHEDULES = {field.name: field for field in SCHEDULED_FIELDS if field.is_env}
 
 
 def _changes(value: Any, name: str, total_frames: Any) -> bool:
@@ -329,7 +323,7 @@ def _changes(value: Any, name: str, total_frames: Any) -> bool:
     until = total_frames if _is_int(total_frames) and total_frames > 0 else None
     try:
         spec = OmegaConf.to_container(value, resolve=True)
-        return not parse_schedule(spec, name=name, size=4 if name == "env.reward.q" else None, until=until).is_constant
+        return not parse_schedule(spec, name=name, size=_ENV_SCHEDULES[name].size, until=until).is_constant
     except ValueError:
         return False
 
@@ -343,10 +337,10 @@ def _check_randomization(c: _Checker) -> None:
         c.errors.append(f"env.randomization: must be a mapping of factor ranges, got {block!r}")
         return
     spec = OmegaConf.to_container(block, resolve=True)
-    if "scale" in spec:
+    scale = spec.pop("scale", 1.0)
+    if "scale" in block:
         until = c.get("algo.total_frames")
         c.schedule("env.randomization.scale", lambda v: 0 <= v <= 1, "a number in [0, 1]", until=until)
-    spec.pop("scale", None)
     preset = spec.pop("preset", None)
     if preset is not None and preset not in RANDOMIZATION_PRESETS:
         allowed = sorted(RANDOMIZATION_PRESETS)
@@ -356,12 +350,10 @@ def _check_randomization(c: _Checker) -> None:
             check_randomization_ranges({name: value}, prefix="env.randomization.")
         except ValueError as e:
             c.errors.append(str(e))
-    scale = block.get("scale", 1.0)
     if scale != 1.0 and preset is None and all(value is None for value in spec.values()):
         c.errors.append(
-            f"env.randomization.scale: {OmegaConf.to_container(scale) if OmegaConf.is_config(scale) else scale!r} "
-            "scales no range (env.randomization.preset and every field are null); set a preset or a range, "
-            "or leave scale at 1.0"
+            f"env.randomization.scale: {scale!r} scales no range (env.randomization.preset and every field are "
+            "null); set a preset or a range, or leave scale at 1.0"
         )
 
 

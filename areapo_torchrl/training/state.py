@@ -42,7 +42,7 @@ from areapo_torchrl.envs.factory import observation_normalizer
 from areapo_torchrl.evaluation.controllers import pretrained_path
 from areapo_torchrl.objectives import AREntropyGAE
 from areapo_torchrl.training.builders import policy_network
-from areapo_torchrl.training.scheduled_values import RunSchedules
+from areapo_torchrl.training.scheduled_values import SCHEDULED_FIELDS, RunSchedules
 
 __all__ = [
     "ADDED_FIELD_DEFAULTS",
@@ -93,7 +93,7 @@ ADDED_FIELD_DEFAULTS: dict[str, Any] = {
     "env.velocity_limit.terminate": True,
     "env.velocity_limit.penalty": 0.0,
     **{f"env.randomization.{k}": None for k in ("preset", "m", "r", "I", "Ir", "b", "cf", "torque_gain")},
-    "env.randomization.scale": 1.0,
+    **{field.name: field.added_default for field in SCHEDULED_FIELDS if field.added_default is not None},
     "env.observation_noise.angle_std": 0.0,
     "env.observation_noise.velocity_std": 0.0,
     "env.action_delay": 0,
