@@ -133,11 +133,12 @@ class PlantRandomization(RandomTransformMixin, Transform):
         ...                         randomization="robustness_2025", seed=0)
         >>> randomization = env.transform[0]  # PlantRandomization, first in the training env's transforms
         >>> m1 = PLANT_VECTOR_FIELDS.index("m1")
-        >>> factors = env.reset()["plant_params"][:, m1] / env.base_env.plant.m[0]  # one per env, in [0.8, 1.2]
+        >>> m1_factor = lambda td: td.get("plant_params").select(-1, m1) / env.base_env.plant.m[0]
+        >>> factors = m1_factor(env.reset())  # one per env, in [0.8, 1.2]
         >>> bool(((factors >= 0.8) & (factors <= 1.2)).all()), len(set(factors.tolist()))
         (True, 3)
         >>> randomization.set_scale(0.0)  # e.g. a schedule's value before its frame: the nominal plant
-        >>> env.reset()["plant_params"][:, m1] / env.base_env.plant.m[0]
+        >>> m1_factor(env.reset())
         tensor([1., 1., 1.])
     """
 
