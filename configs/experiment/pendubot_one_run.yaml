@@ -11,6 +11,8 @@ defaults:
 
 algo:
   total_frames: 40_000_000
+  target_kl: 0.02                    # SB3's approx-KL early stop: seed 0 collapsed at 13.15M without it, as the acrobot's
+                                     #   did at 14.7M (docs/training.md#kl-early-stop)
   tau:                               # entropy temperature τ: 1.5 (Table I) → 0.5 (τ = 0.2 did not help, twice)
     kind: steps
     values: [1.5, 0.5]
