@@ -1,8 +1,8 @@
 # @package _global_
-# pretrained:acrobot-hardware-randomized in ONE run (docs/hardware_stage.md#randomisation-from-a-frame-on): the
-# acrobot hardware recipe (+experiment=acrobot_hardware, 48M frames), then 12M frames on plants drawn at every reset
-# from the robustness evaluation's ranges (each parameter ±20 %, Coulomb friction ×0.5-2), as the two-command
-# fine-tune that made the shipped file did. Checkpoints are chosen on the hardware protocol (nominal plant).
+# The recipe of pretrained:acrobot-hardware-randomized (its 54M checkpoint, seed 0; docs/hardware_stage.md, "The
+# randomised acrobot in one command"): the acrobot hardware recipe (+experiment=acrobot_hardware, 48M
+# frames), then 12M frames on plants drawn at every reset from the robustness evaluation's ranges (each parameter
+# ±20 %, Coulomb friction ×0.5-2), in one run. Checkpoints are chosen on the hardware protocol (nominal plant).
 #   python recipes/train.py +experiment=acrobot_hardware_randomized seed=0 device.num_threads=1 \
 #       env.compile_dynamics=true hydra.run.dir=<dir>
 defaults:
