@@ -771,3 +771,21 @@ def test_ctrl_c_of_a_command_line_run_checkpoints_and_prints_the_resume_command(
     assert done.returncode == 0, done.stderr.decode()[-3000:]
     after = torch.load(run_dir / "checkpoints" / "last.pt", map_location="cpu", weights_only=True)
     assert after["frames"] == state["frames"] + 256
+
+
+def test_checkpoint_keep_writes_one_file_per_interval(tiny_runs, tmp_path):
+    """``checkpoint.keep=true``: each periodic checkpoint is also kept as ``kept/<frames>.pt`` (last.pt is
+    overwritten); off by default."""
+    full, _, _ = tiny_runs
+    assert not (full.last_checkpoint.parent / "kept").exists()
+    run = train(compose_config([*TINY, "checkpoint.interval_frames=512", "checkpoint.keep=true"]), run_dir=tmp_path)
+    kept = run.last_checkpoint.parent / "kept"
+    assert sorted(p.name for p in kept.iterdir()) == ["1024.pt", "512.pt"]
+    assert [_state(kept / f"{n}.pt")["frames"] for n in (512, 1024)] == [512, 1024]
+    _assert_same_tensors(_state(kept / "1024.pt")["actor"], _state(run.last_checkpoint)["actor"])
+
+
+@pytest.mark.parametrize("bad", ["3", "yes_please"])
+def test_checkpoint_keep_must_be_a_bool(bad):
+    with pytest.raises(ConfigError, match=r"(?m)^  checkpoint\.keep: must be true or false"):
+        validate_config(compose_config([f"checkpoint.keep={bad}"]))

@@ -235,8 +235,11 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
             score = "-" if result.last_score is None else f"{result.last_score:.3f}"
             bar.set_postfix(fps=f"{frames_per_s:.0f}", score=score, refresh=False)
             stopping = stop.requested  # SIGINT / SIGTERM during this iteration: last.pt, then stop
-            if checkpoint_schedule.due(frames_before, counters.frames) or is_last or stopping:
+            periodic = checkpoint_schedule.due(frames_before, counters.frames)
+            if periodic or is_last or stopping:
                 result.last_checkpoint = write_checkpoint("last.pt")
+            if periodic and cfg.checkpoint.keep:
+                write_checkpoint(f"kept/{counters.frames}.pt")
             if stopping:
                 result.stopped_by = stopping
                 break
