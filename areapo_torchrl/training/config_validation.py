@@ -306,7 +306,7 @@ def validate_config(cfg: DictConfig) -> DictConfig:
     # --- checkpoint
     c.check("checkpoint.dir", lambda v: isinstance(v, str) and v != "", "a directory name")
     c.non_negative_int("checkpoint.interval_frames")
-    c.check("checkpoint.keep", lambda v: isinstance(v, bool), "true or false")
+    c.boolean("checkpoint.keep")
 
     if c.errors:
         raise ConfigError("invalid training config:\n  " + "\n  ".join(c.errors))

@@ -155,10 +155,14 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
         dynamic_ncols=True,
     )
 
-    def write_checkpoint(name: str) -> Path:
+    def write_checkpoint(name: str, *copies: str) -> Path:
+        """Writes the training state to ``name`` (and the same state to each of ``copies``) under checkpoint_dir."""
         pull_worker_statistics(collector, env)
         counters.wall_time_s = clock.seconds()
-        return save_checkpoint(training_state(cfg, counters, parts, started_from=started_from), checkpoint_dir / name)
+        state = training_state(cfg, counters, parts, started_from=started_from)
+        for copy in copies:
+            save_checkpoint(state, checkpoint_dir / copy)
+        return save_checkpoint(state, checkpoint_dir / name)
 
     stop = GracefulStop().install()  # SIGINT / SIGTERM: stop after this iteration, with last.pt written
     try:
@@ -237,9 +241,8 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
             stopping = stop.requested  # SIGINT / SIGTERM during this iteration: last.pt, then stop
             periodic = checkpoint_schedule.due(frames_before, counters.frames)
             if periodic or is_last or stopping:
-                result.last_checkpoint = write_checkpoint("last.pt")
-            if periodic and cfg.checkpoint.keep:
-                write_checkpoint(f"kept/{counters.frames}.pt")
+                kept = [f"kept/{counters.frames}.pt"] if periodic and cfg.checkpoint.keep else []
+                result.last_checkpoint = write_checkpoint("last.pt", *kept)
             if stopping:
                 result.stopped_by = stopping
                 break
