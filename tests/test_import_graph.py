@@ -14,11 +14,13 @@ import pytest
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = PROJECT_ROOT / "areapo_torchrl"
 
-#: subpackage / module → the subpackages it must never import (the layering: robots, kinematics, checkpoint, envs,
-#: transforms, modules, objectives at the bottom; evaluation above them; training above evaluation; export on top)
+#: subpackage / module → the subpackages it must never import (the layering: robots, kinematics, point_pid,
+#: checkpoint, envs, transforms, modules, objectives at the bottom; evaluation above them; training above evaluation;
+#: export on top)
 FORBIDDEN = {
     "robots": {"envs", "transforms", "modules", "objectives", "evaluation", "training", "export", "checkpoint"},
     "kinematics": {"envs", "transforms", "modules", "objectives", "evaluation", "training", "export", "checkpoint"},
+    "point_pid": {"envs", "transforms", "modules", "objectives", "evaluation", "training", "export", "checkpoint"},
     "checkpoint": {"envs", "transforms", "objectives", "evaluation", "training", "export"},
     "envs": {"objectives", "modules", "evaluation", "training", "export"},
     "transforms": {"objectives", "modules", "evaluation", "training", "export"},
@@ -123,6 +125,15 @@ def test_lower_layers_never_import_higher_ones():
         if _part(target) in FORBIDDEN.get(_part(module), set())
     ]
     assert not upward, "upward imports:\n  " + "\n  ".join(sorted(upward))
+
+
+@pytest.mark.parametrize("subpackage", ["transforms", "envs", "evaluation"])
+def test_each_subpackage_imports_first_in_a_fresh_interpreter(subpackage):
+    # the graph above has no cycle of modules, but importing a submodule runs its package's __init__ first:
+    # areapo_torchrl.transforms → envs.dynamics → envs/__init__ → the training factory → transforms (half-loaded)
+    code = f"import areapo_torchrl.{subpackage}; from areapo_torchrl.envs import make_training_env"
+    proc = subprocess.run([sys.executable, "-c", code], cwd=PROJECT_ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
 
 
 @pytest.mark.parametrize("missing", ["scipy"])

@@ -20,7 +20,7 @@ from areapo_torchrl.training.scheduled_values import (
     run_schedules,
 )
 from areapo_torchrl.training.schedules import ScheduleError, parse_schedule, schedule_problems
-from areapo_torchrl.transforms import BernoulliTruncation, QuadraticCostReward, UptimeBonus
+from areapo_torchrl.transforms import BernoulliTruncation, DisturbanceReset, QuadraticCostReward, UptimeBonus
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 
@@ -152,6 +152,7 @@ def test_every_scheduled_value_reaches_its_part():
             "env.reward.alpha={kind:steps,values:[1e-3,1e-4],at:[500]}",
             "env.reward.r={kind:linear,start:0.0,end:2.0,until:1000}",
             "env.reward.uptime_bonus={kind:steps,values:[0.0,1.0],at:[500]}",
+            "env.disturbance_reset.probability={kind:linear,start:0.0,end:0.8,until:1000}",
             "~env.reward.q",
             "+env.reward.q={kind:linear,start:[100,100,4,2],end:[0,0,4,2],until:1000}",
         ]
@@ -164,12 +165,15 @@ def test_every_scheduled_value_reaches_its_part():
     optimizer = make_optimizer(cfg, make_loss(cfg, actor, critic, estimator))
     schedules = RunSchedules.from_config(cfg)
     metrics = schedules.apply(500, optimizer, estimator, env)
-    reward, bonus, truncation = (_transform(env, k) for k in (QuadraticCostReward, UptimeBonus, BernoulliTruncation))
+    reward, bonus, truncation, disturbance = (
+        _transform(env, k) for k in (QuadraticCostReward, UptimeBonus, BernoulliTruncation, DisturbanceReset)
+    )
     assert all(g["lr"] == pytest.approx(5.5e-4) for g in optimizer.param_groups)
     assert estimator.tau == 0.2
     assert truncation.p == pytest.approx(0.02)
     assert (reward.alpha, reward.r_weight, bonus.bonus) == (1e-4, 1.0, 1.0)
     assert reward.q_weights.tolist() == [50.0, 50.0, 4.0, 2.0]
+    assert disturbance.probability == pytest.approx(0.4)
     assert metrics == pytest.approx(
         {
             "train/lr": 5.5e-4,
@@ -183,10 +187,11 @@ def test_every_scheduled_value_reaches_its_part():
             "env/reward_r": 1.0,
             "env/uptime_bonus": 1.0,
             "env/randomization_scale": 1.0,
+            "env/disturbance_reset": 0.4,
         }
     )
     schedules.apply(0, optimizer, estimator, env)
-    assert (bonus.bonus, estimator.tau, truncation.p) == (0.0, 1.5, 0.01)
+    assert (bonus.bonus, estimator.tau, truncation.p, disturbance.probability) == (0.0, 1.5, 0.01, 0.0)
     # the env's reward follows: with b = 0 the bonus transform adds nothing
     rollout = env.rollout(3, break_when_any_done=False)
     state, torque = rollout.get(("next", "state")), rollout.get(("next", "applied_torque"))

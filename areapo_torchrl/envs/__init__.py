@@ -22,7 +22,19 @@ from areapo_torchrl.envs.dynamics import (
     mass_matrix,
     step,
 )
-from areapo_torchrl.envs.factory import make_training_env, observation_normalizer
+
+# The training factory composes the package's transforms, and some transforms use the dynamics above: the factory's
+# names load on first use (PEP 562), so that importing areapo_torchrl.transforms first works too.
+_FACTORY_NAMES = ("make_training_env", "observation_normalizer")
+
+
+def __getattr__(name: str):
+    if name in _FACTORY_NAMES:
+        from areapo_torchrl.envs import factory
+
+        return getattr(factory, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "ACTION_MODES",

@@ -14,14 +14,17 @@ from areapo_torchrl.transforms import (
     ActionDelay,
     AngleEncoding,
     BernoulliTruncation,
+    DisturbanceReset,
     GaussianReset,
     ObservationNoise,
     PlantRandomization,
     QuadraticCostReward,
+    ResetPush,
     RunningObservationNorm,
     UptimeBonus,
     VelocityLimit,
     VelocityNormalization,
+    check_disturbance_probability,
     check_randomization_scale,
     resolve_randomization,
     resolve_reset_std,
@@ -42,6 +45,8 @@ def make_training_env(
     reset_mean: float | Sequence[float] = (0.0, 0.0, 0.0, 0.0),
     reset_std: float | Sequence[float] | str = 6.0,
     p_trunc: float = 0.005,
+    disturbance_reset: float = 0.0,
+    disturbance_push: ResetPush | None = None,
     max_episode_steps: int | None = None,
     reward_alpha: float = 0.001,
     reward_q: float | Sequence[float] = (100.0, 100.0, 4.0, 2.0),
@@ -72,8 +77,10 @@ def make_training_env(
     The composition (in this order): :class:`PlantRandomization` (only if ``randomization`` gives a range: per-env
     plant parameters drawn at every reset; the base env then has ``per_env_params=True``), :class:`ActionDelay`
     (only if ``action_delay`` k > 0: actions act d ~ U{0..k} steps late), :class:`GaussianReset`
-    (x0 ~ N(reset_mean, reset_std²)), :class:`ObservationNoise` (only if ``observation_noise`` = (σ_q, σ_q̇) is not
-    0: the observation is encoded from ``"measured_state"`` = state + noise), :class:`AngleEncoding` +
+    (x0 ~ N(reset_mean, reset_std²)), :class:`DisturbanceReset` (only if ``disturbance_reset`` p > 0: with
+    probability p a reset instead continues from the ended episode's last state, pushed by ``disturbance_push``, e.g.
+    ``get_protocol("sim_2025").reset_push()``), :class:`ObservationNoise` (only if ``observation_noise`` =
+    (σ_q, σ_q̇) is not 0: the observation is encoded from ``"measured_state"`` = state + noise), :class:`AngleEncoding` +
     :class:`VelocityNormalization` (``"observation"`` = ``encode_observation(state, encoding, max_velocity)``),
     :class:`QuadraticCostReward`
     (r = −α[eᵀQe + R τ²] on the next state), :class:`UptimeBonus` (r += b·1[y_ee > h·(l1 + l2)], only if
@@ -152,6 +159,17 @@ def make_training_env(
     if action_delay:
         transforms.append(ActionDelay(action_delay))
     transforms.append(GaussianReset(reset_mean, reset_std))
+    if check_disturbance_probability(disturbance_reset, "disturbance_reset") > 0:
+        if disturbance_push is None:
+            raise ValueError(
+                f"disturbance_reset = {disturbance_reset!r} needs disturbance_push, the reset controller that pushes "
+                '(e.g. areapo_torchrl.evaluation.get_protocol("sim_2025").reset_push())'
+            )
+        transforms.append(
+            DisturbanceReset(
+                base.plant, base.dt, disturbance_push, disturbance_reset, integrator=integrator, substeps=substeps
+            )
+        )
     noisy = bool(noise.std.any())
     if noisy:
         transforms.append(noise)

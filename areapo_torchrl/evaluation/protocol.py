@@ -17,6 +17,8 @@ import math
 from dataclasses import dataclass, fields
 
 from areapo_torchrl.envs.dynamics import PlantParams
+from areapo_torchrl.point_pid import PIDGains
+from areapo_torchrl.transforms.disturbance_reset import ResetPush
 
 __all__ = ["PROTOCOLS", "Protocol", "get_protocol"]
 
@@ -95,6 +97,15 @@ class Protocol:
     def n_targets(self) -> int:
         """Number of reset targets GPTC-V2 draws (``10·n + 1``); limit-forced resets use the spare ones."""
         return self.targets_per_disturbance * self.n_disturbances + 1
+
+    def reset_gains(self) -> PIDGains:
+        """The reset PID's gains and limits (GPTC-V2's ``kp``, ``ki``, ``kd``, its dt and clips)."""
+        return PIDGains(self.kp, self.ki, self.kd, self.pid_dt, self.pid_position_limit, self.pid_torque_limit)
+
+    def reset_push(self) -> ResetPush:
+        """The reset controller as it pushes: its PID, called every ``dt``, for ``reset_length`` (for training
+        resets that imitate it, :class:`~areapo_torchrl.transforms.DisturbanceReset`)."""
+        return ResetPush(self.reset_gains(), self.dt, self.reset_length)
 
     def plant_params(self) -> PlantParams:
         """The plant of this protocol (B = I, ±``pid_torque_limit`` clip on both joints in the simulator)."""

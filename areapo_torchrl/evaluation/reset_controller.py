@@ -24,7 +24,7 @@ from collections.abc import Callable
 import torch
 
 from areapo_torchrl.envs.dynamics import gravity_vector
-from areapo_torchrl.evaluation.pid import PIDGains, PointPID
+from areapo_torchrl.evaluation.pid import PointPID
 from areapo_torchrl.evaluation.protocol import Protocol, get_protocol
 from areapo_torchrl.evaluation.schedule import DisturbanceSchedule
 
@@ -96,13 +96,7 @@ class ResetController:
         self.schedule = schedule.to(self.device)
         self.n_trials = len(schedule)
         self.plant = self.protocol.plant_params()
-        p = self.protocol
-        self.pid = PointPID(
-            PIDGains(p.kp, p.ki, p.kd, p.pid_dt, p.pid_position_limit, p.pid_torque_limit),
-            self.n_trials,
-            device=self.device,
-            dtype=dtype,
-        )
+        self.pid = PointPID(self.protocol.reset_gains(), self.n_trials, device=self.device, dtype=dtype)
         self.reset()
 
     def reset(self) -> None:

@@ -22,6 +22,7 @@ from torchrl.modules import ProbabilisticActor
 from torchrl.record.loggers import Logger
 
 from areapo_torchrl.envs.factory import make_training_env
+from areapo_torchrl.evaluation.protocol import get_protocol
 from areapo_torchrl.modules.networks import CriticNetwork, PolicyNetwork, make_actor, make_critic
 from areapo_torchrl.objectives import AREAPOLoss, AREntropyGAE
 from areapo_torchrl.training.scheduled_values import build_value
@@ -49,10 +50,12 @@ def env_kwargs(cfg: DictConfig) -> dict[str, Any]:
     (plain types, so they pickle into collector worker processes). The plant is ``env.plant``, or the robot's
     (``robot.plant``) where that is null; fields newer than a config (``env.plant``, ``env.substeps``,
     ``env.passive_torque_limit``, ``env.velocity_limit``, ``env.randomization``, ``env.observation_noise``,
-    ``env.action_delay``, ``env.compile_dynamics``) take the values that reproduce the env before them."""
+    ``env.action_delay``, ``env.compile_dynamics``, ``env.disturbance_reset``) take the values that reproduce the env
+    before them."""
     env = cfg.env
     reset_std = OmegaConf.to_container(env.reset_std) if OmegaConf.is_list(env.reset_std) else float(env.reset_std)
     limit = env.get("velocity_limit") or {}
+    disturbance = env.get("disturbance_reset") or {}
     return {
         "robot": cfg.robot.name,
         "plant": cfg.robot.plant if env.get("plant") is None else env.plant,
@@ -62,6 +65,8 @@ def env_kwargs(cfg: DictConfig) -> dict[str, Any]:
         "reset_mean": tuple(float(x) for x in env.reset_mean),
         "reset_std": tuple(reset_std) if isinstance(reset_std, list) else reset_std,
         "p_trunc": build_value(cfg, "env.p_trunc"),
+        "disturbance_reset": build_value(cfg, "env.disturbance_reset.probability"),
+        "disturbance_push": get_protocol(disturbance.get("protocol", "sim_2025")).reset_push(),
         "max_episode_steps": env.max_episode_steps,
         "reward_alpha": build_value(cfg, "env.reward.alpha"),
         "reward_q": build_value(cfg, "env.reward.q"),

@@ -16,6 +16,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from areapo_torchrl.envs.dynamics import INTEGRATORS
 from areapo_torchrl.evaluation.controllers import available_pretrained, pretrained_path
+from areapo_torchrl.evaluation.protocol import PROTOCOLS
 from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS
 from areapo_torchrl.training.scheduled_values import SCHEDULED_FIELDS
 from areapo_torchrl.training.schedules import parse_schedule, schedule_problems
@@ -217,6 +218,10 @@ def validate_config(cfg: DictConfig) -> DictConfig:
         "a number >= 0 or a list of 4 numbers >= 0",
     )
     c.schedule("env.p_trunc", lambda v: 0 <= v < 1, "a probability in [0, 1)", until=total_frames)
+    c.schedule(
+        "env.disturbance_reset.probability", lambda v: 0 <= v <= 1, "a probability in [0, 1]", until=total_frames
+    )
+    c.one_of("env.disturbance_reset.protocol", sorted(PROTOCOLS))
     c.check("env.max_episode_steps", lambda v: v is None or (_is_int(v) and v >= 1), "null or a positive integer")
     c.schedule("env.reward.alpha", lambda v: v > 0, "a finite number > 0", until=total_frames)
     c.schedule("env.reward.q", lambda v: v >= 0, "numbers >= 0 (the diagonal of Q)", size=4, until=total_frames)

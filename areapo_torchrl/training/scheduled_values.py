@@ -3,7 +3,8 @@
 :data:`SCHEDULED_FIELDS`: the Adam learning rate ``algo.lr`` (every param group), the entropy temperature
 ``algo.tau`` (the estimator's τ), and the env's ``env.p_trunc`` (:class:`BernoulliTruncation`), reward weights
 ``env.reward.alpha`` / ``q`` / ``r`` (:class:`QuadraticCostReward`), uptime bonus ``env.reward.uptime_bonus``
-(:class:`UptimeBonus`) and the domain randomisation's scale ``env.randomization.scale`` (:class:`PlantRandomization`).
+(:class:`UptimeBonus`), the domain randomisation's scale ``env.randomization.scale`` (:class:`PlantRandomization`) and
+the disturbance-reset probability ``env.disturbance_reset.probability`` (:class:`DisturbanceReset`).
 Each is a plain value or a schedule (:mod:`areapo_torchrl.training.schedules`).
 
 The env is built with each scheduled value's largest (so that a transform the schedule ever needs, omitted at 0,
@@ -33,7 +34,13 @@ from torchrl.envs import EnvBase, TransformedEnv
 from areapo_torchrl.checkpoint import CheckpointError
 from areapo_torchrl.objectives.functional import check_temperature
 from areapo_torchrl.training.schedules import Schedule, Value, parse_schedule
-from areapo_torchrl.transforms import BernoulliTruncation, PlantRandomization, QuadraticCostReward, UptimeBonus
+from areapo_torchrl.transforms import (
+    BernoulliTruncation,
+    DisturbanceReset,
+    PlantRandomization,
+    QuadraticCostReward,
+    UptimeBonus,
+)
 
 if TYPE_CHECKING:
     from areapo_torchrl.objectives import AREntropyGAE
@@ -77,6 +84,7 @@ SCHEDULED_FIELDS: tuple[ScheduledField, ...] = (
     ScheduledField("env.reward.r", "env/reward_r"),
     ScheduledField("env.reward.uptime_bonus", "env/uptime_bonus"),
     ScheduledField("env.randomization.scale", "env/randomization_scale", transform_draws=True, added_default=1.0),
+    ScheduledField("env.disturbance_reset.probability", "env/disturbance_reset", added_default=0.0),
 )
 _FIELDS = {f.name: f for f in SCHEDULED_FIELDS}
 
@@ -217,6 +225,8 @@ def _set_env_values(env: EnvBase, values: Mapping[str, Value]) -> None:
         transform.set_bonus(values["env.reward.uptime_bonus"])
     for transform in _transforms(env, PlantRandomization):
         transform.set_scale(values["env.randomization.scale"])
+    for transform in _transforms(env, DisturbanceReset):
+        transform.set_probability(values["env.disturbance_reset.probability"])
 
 
 def resume_may_extend(checkpoint: Mapping[str, Any]) -> tuple[str, ...]:

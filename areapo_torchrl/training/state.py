@@ -97,6 +97,8 @@ ADDED_FIELD_DEFAULTS: dict[str, Any] = {
     "env.observation_noise.angle_std": 0.0,
     "env.observation_noise.velocity_std": 0.0,
     "env.action_delay": 0,
+    "env.disturbance_reset.probability": 0.0,
+    "env.disturbance_reset.protocol": "sim_2025",
     "env.compile_dynamics": False,
     "algo.target_kl": None,
     "algo.critic_warmup_until": 0,

@@ -1,8 +1,9 @@
 """torchrl transforms of the AR-EAPO double-pendulum MDP (one concept per module) and their pure maths.
 
 Training order (what :func:`areapo_torchrl.envs.make_training_env` composes): (:class:`PlantRandomization`),
-(:class:`ActionDelay`), :class:`GaussianReset`, (:class:`ObservationNoise`; these three: domain randomisation, off
-by default),
+(:class:`ActionDelay`), :class:`GaussianReset`, (:class:`DisturbanceReset`: resets through the protocol's reset
+controller, off by default), (:class:`ObservationNoise`; this one, the first two: domain randomisation, off by
+default),
 :class:`AngleEncoding`, :class:`VelocityNormalization`, :class:`QuadraticCostReward`, (:class:`UptimeBonus`),
 (:class:`VelocityLimit`), (``StepCounter``), :class:`BernoulliTruncation`, :class:`RunningObservationNorm`,
 ``InitTracker``.
@@ -10,6 +11,12 @@ by default),
 
 from areapo_torchrl.transforms.action_delay import ActionDelay
 from areapo_torchrl.transforms.angle_encoding import AngleEncoding
+from areapo_torchrl.transforms.disturbance_reset import (
+    DisturbanceReset,
+    ResetPush,
+    check_disturbance_probability,
+    disturbance_burst,
+)
 from areapo_torchrl.transforms.gaussian_reset import RESET_PRESETS, GaussianReset, resolve_reset_std
 from areapo_torchrl.transforms.observation_noise import ObservationNoise
 from areapo_torchrl.transforms.observation_normalization import RunningObservationNorm
@@ -48,16 +55,20 @@ __all__ = [
     "ActionDelay",
     "AngleEncoding",
     "BernoulliTruncation",
+    "DisturbanceReset",
     "GaussianReset",
     "ObservationNoise",
     "PlantRandomization",
     "QuadraticCostReward",
+    "ResetPush",
     "RunningObservationNorm",
     "UptimeBonus",
     "VelocityLimit",
     "VelocityNormalization",
+    "check_disturbance_probability",
     "check_randomization_ranges",
     "check_randomization_scale",
+    "disturbance_burst",
     "resolve_randomization",
     "resolve_reset_std",
     "velocity_violation",

@@ -8,6 +8,10 @@ reset_mean: [0.0, 0.0, 0.0, 0.0]   # s0 = hanging down, at rest (docs/algorithm.
 reset_std: 6.0            # s0' ~ N(s0, σ²), σ = 6.0 (report text). Table I says "variance 4.0" (σ = 2):
                           #   env=icra2025_var4 or env.reset_std=2.0. A list of 4 floats gives a σ per state dim
 p_trunc: 0.005            # per-step random truncation probability (Table I; mean episode 200 steps)
+disturbance_reset:        # resets through the evaluation protocol's reset controller (DisturbanceReset); off here
+  probability: 0.0        # p, or a schedule over frames: a reset continues, with probability p, from the ended episode's
+                          #   last state pushed for one reset window towards a random target (docs/training.md#disturbance-resets)
+  protocol: sim_2025      # whose reset controller: sim_2025 (0.2 s, PID 10/0.1/1) or hardware_2025 (1 s, PID 2/0/0.3)
 max_episode_steps: null   # no step limit (null); the IROS 2024 env truncates at 1000
 reward:                   # r = −α [(s−g)ᵀ Q (s−g) + R·τ²], angle errors wrapped to [−π, π)
   alpha: 0.001            # report
