@@ -22,6 +22,9 @@ Measures, at batch 1, 64, 4096 and 65536, float32 and float64, eager and compile
   and the same env with per-env plants redrawn at every reset (``randomization="robustness_2025"``:
   ``PlantRandomization`` + ``DoublePendulumEnv(per_env_params=True)``), measured alternately;
   ``random_over_fixed_b{B}[_s{n}]`` = step time of the randomised env / the fixed one (target <= 1.3);
+* ``dist-off`` / ``dist-on`` (eager, float32, batch 64 and 4096): the training env at p_trunc 0.01 without and with
+  disturbance resets (``disturbance_reset=0.5``, ``sim_2025``'s push), measured alternately;
+  ``disturbance_over_off_b{B}`` = step time with them / without;
 * ``baseline``: one trajectory of the same plant in plain numpy, written like the official RealAIGym
   ``DoublePendulumPlant.forward_dynamics`` + ``Simulator.runge_integrator`` (``np.linalg.inv(M)``, RK4,
   dt = 0.01).
@@ -40,6 +43,7 @@ step time that the torchrl floor takes, from the alternating ``env / floor`` row
     python benchmarks/env_throughput.py --quick    # batch 64 and 4096, float32, fewer repeats
     python benchmarks/env_throughput.py --randomization-only   # only the hw-fixed / hw-random rows
     python benchmarks/env_throughput.py --floor-only [--no-compile]   # only the env / torchrl-floor rows
+    python benchmarks/env_throughput.py --disturbance-only   # only the dist-off / dist-on rows
 """
 
 from __future__ import annotations
@@ -60,6 +64,7 @@ from torchrl.envs import Compose, EnvBase, Transform, TransformedEnv
 from areapo_torchrl.envs import PlantParams, make_training_env
 from areapo_torchrl.envs.double_pendulum import ACTUATED_JOINTS
 from areapo_torchrl.envs.dynamics import step
+from areapo_torchrl.evaluation import get_protocol
 from areapo_torchrl.transforms import P_TRUNC_ICRA2025
 
 DT = 0.01  # the training step
@@ -277,11 +282,11 @@ def hardware_env(robot: str, batch: int, substeps: int, randomized: bool) -> Env
     )
 
 
-def randomization_rates(robot: str, batch: int, substeps: int, repeats: int) -> tuple[float, float]:
-    """Steps/s of the fixed-plant and the randomised hardware env, measured alternately (medians)."""
-    envs = [hardware_env(robot, batch, substeps, randomized) for randomized in (False, True)]
+def alternating_rates(envs: list[EnvBase], batch: int, repeats: int) -> list[float]:
+    """Steps/s of each env's rollout, the envs measured in turn within each repeat (medians): on a shared machine
+    the load then changes the rates alike, which a ratio of them cancels."""
     steps = max(3, min(100, 200_000 // batch))
-    rates: list[list[float]] = [[], []]
+    rates: list[list[float]] = [[] for _ in envs]
     for env in envs:
         env.rollout(3, break_when_any_done=False)
     for _ in range(repeats):
@@ -289,7 +294,15 @@ def randomization_rates(robot: str, batch: int, substeps: int, repeats: int) -> 
             start = time.perf_counter()
             env.rollout(steps, break_when_any_done=False)
             rates[i].append(batch * steps / (time.perf_counter() - start))
-    return statistics.median(rates[0]), statistics.median(rates[1])
+    return [statistics.median(r) for r in rates]
+
+
+def randomization_rates(robot: str, batch: int, substeps: int, repeats: int) -> tuple[float, float]:
+    """Steps/s of the fixed-plant and the randomised hardware env, measured alternately (medians)."""
+    fixed, randomized = alternating_rates(
+        [hardware_env(robot, batch, substeps, randomized) for randomized in (False, True)], batch, repeats
+    )
+    return fixed, randomized
 
 
 def report_randomization(robot: str, repeats: int, results: dict) -> None:
@@ -307,6 +320,24 @@ def report_randomization(robot: str, repeats: int, results: dict) -> None:
             print(f"{'':<16}{batch:>7} randomised / fixed step time {ratio:.3f} (target <= 1.3)", flush=True)
 
 
+def report_disturbance(robot: str, repeats: int, results: dict) -> None:
+    """The dist-off / dist-on rows (float32, eager): the training env at p_trunc 0.01 (the one-run presets' last
+    value) without and with disturbance resets at p = 0.5 (``sim_2025``'s push: 20 plant steps per burst)."""
+    push = get_protocol("sim_2025").reset_push()
+    for batch in (64, 4096):
+        envs = [
+            make_training_env(robot, batch, p_trunc=0.01, disturbance_reset=p, disturbance_push=push, seed=0)
+            for p in (0.0, 0.5)
+        ]
+        off, on = alternating_rates(envs, batch, repeats)
+        results[f"disturbance_off_steps_per_s_b{batch}"] = off
+        results[f"disturbance_on_steps_per_s_b{batch}"] = on
+        results[f"disturbance_over_off_b{batch}"] = off / on
+        for what, rate in (("dist-off", off), ("dist-on", on)):
+            print(f"{what:<16}{batch:>7} {'f32':>5} {'eager':>9} {rate:>15,.0f}   p_trunc 0.01", flush=True)
+        print(f"{'':<16}{batch:>7} disturbance resets p = 0.5 / none, step time {off / on:.3f}", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="batch 64 and 4096, float32 only, 3 repeats")
@@ -318,6 +349,7 @@ def main() -> None:
         "--randomization-only", action="store_true", help="only the hw-fixed / hw-random rows (domain randomisation)"
     )
     parser.add_argument("--floor-only", action="store_true", help="only the env / torchrl-floor rows (batch 64, 4096)")
+    parser.add_argument("--disturbance-only", action="store_true", help="only the dist-off / dist-on rows")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     repeats = args.repeats or (3 if args.quick else 5)
@@ -339,6 +371,10 @@ def main() -> None:
         return
     if args.floor_only:
         report_floor_shares(args.robot, modes, repeats, results)
+        print(json.dumps({**results, "threads": torch.get_num_threads(), "repeats": repeats}))
+        return
+    if args.disturbance_only:
+        report_disturbance(args.robot, repeats, results)
         print(json.dumps({**results, "threads": torch.get_num_threads(), "repeats": repeats}))
         return
     base = numpy_baseline(plant, 300 if args.quick else 1000, repeats)
@@ -374,6 +410,7 @@ def main() -> None:
             results[f"ratio{tag}"] = results[f"steps_per_s_b4096_f32{tag}"] / base
     report_floor_shares(args.robot, modes, repeats, results)
     report_randomization(args.robot, repeats, results)
+    report_disturbance(args.robot, repeats, results)
     results["threads"] = torch.get_num_threads()
     results["repeats"] = repeats
     print(json.dumps(results))

@@ -189,6 +189,13 @@ def test_bad_arguments_name_the_value():
         make_training_env("acrobot", 2, disturbance_reset=0.5)
     with pytest.raises(ValueError, match="disturbance_reset: must be a probability"):
         make_training_env("acrobot", 2, disturbance_reset=-0.1)
+    gains, _ = push.at(0.01)
+    with pytest.raises(ValueError, match=r"target \[\.\.\., 2\] alike, got \(2, 4\) and \(3, 2\)"):
+        disturbance_burst(torch.zeros(2, 4), torch.zeros(3, 2), PLANT, PLANT, gains, 0.01, 20)
+    with pytest.raises(ValueError, match="n_steps must be an integer >= 0, got -1"):
+        disturbance_burst(torch.zeros(2, 4), torch.zeros(2, 2), PLANT, PLANT, gains, 0.01, -1)
+    with pytest.raises(ValueError, match="unknown integrator 'rk5'"):
+        disturbance_burst(torch.zeros(2, 4), torch.zeros(2, 2), PLANT, PLANT, gains, 0.01, 1, "rk5")
 
 
 # ------------------------------------------------------------------------------------------------ config

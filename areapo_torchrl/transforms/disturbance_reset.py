@@ -28,7 +28,15 @@ from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 from torchrl.envs import Transform
 
-from areapo_torchrl.envs.dynamics import INTEGRATORS, Plant, PlantBatch, PlantParams, gravity_vector, step
+from areapo_torchrl.envs.dynamics import (
+    INTEGRATORS,
+    Plant,
+    PlantBatch,
+    PlantParams,
+    clip_torque,
+    gravity_vector,
+    step_clipped,
+)
 from areapo_torchrl.point_pid import PIDGains, point_pid_torque
 from areapo_torchrl.transforms._common import RandomTransformMixin, partial_reset_rows
 
@@ -68,6 +76,15 @@ def check_disturbance_probability(p: float, name: str = "probability") -> float:
     return float(p)
 
 
+def _check_integration(dt: float, integrator: str, substeps: int) -> None:
+    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a finite number > 0 (seconds), got {dt!r}")
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"unknown integrator {integrator!r}; allowed: {list(INTEGRATORS)}")
+    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+
+
 def disturbance_burst(
     state: torch.Tensor,
     target: torch.Tensor,
@@ -85,6 +102,13 @@ def disturbance_burst(
     ``plant`` integrates (one plant or a :class:`PlantBatch` per row); ``compensation_plant`` gives ``G(q)`` (the
     protocol compensates with its nominal model); ``gains.dt`` is the PID's own dt as it runs at this dt.
     """
+    _check_integration(dt, integrator, substeps)
+    if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 0:
+        raise ValueError(f"n_steps must be an integer >= 0, got {n_steps!r}")
+    if state.shape[-1:] != (4,) or target.shape != (*state.shape[:-1], 2):
+        raise ValueError(
+            f"state must be [..., 4] and target [..., 2] alike, got {tuple(state.shape)} and {tuple(target.shape)}"
+        )
     x = state
     error_sum = torch.zeros_like(target)
     previous_error = torch.zeros_like(target)
@@ -94,7 +118,8 @@ def disturbance_burst(
         error_sum = error_sum + error
         has_derivative = torch.full(error.shape[:-1], k >= 2, dtype=torch.bool, device=error.device)
         pid = point_pid_torque(error, error_sum, previous_error, has_derivative, gains)
-        x = step(x, pid - gravity_vector(q, compensation_plant), plant, dt, integrator, substeps)
+        torque = clip_torque(pid - gravity_vector(q, compensation_plant), plant)
+        x = step_clipped(x, torque, plant, dt, integrator, substeps)  # `step` without its per-call checks
         previous_error = error
     return x
 
@@ -154,12 +179,7 @@ class DisturbanceReset(RandomTransformMixin, Transform):
         super().__init__(in_keys=[], out_keys=[])
         if not isinstance(plant, PlantParams):
             raise TypeError(f"plant must be a PlantParams (the base env's plant), got {type(plant).__name__}")
-        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a finite number > 0 (seconds), got {dt!r}")
-        if integrator not in INTEGRATORS:
-            raise ValueError(f"unknown integrator {integrator!r}; allowed: {list(INTEGRATORS)}")
-        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
-            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        _check_integration(dt, integrator, substeps)
         if not isinstance(push, ResetPush):
             raise TypeError(f"push must be a ResetPush (e.g. Protocol.reset_push()), got {type(push).__name__}")
         self.plant, self.dt, self.integrator, self.substeps = plant, float(dt), integrator, substeps
