@@ -1,12 +1,11 @@
 """torchrl transforms of the AR-EAPO double-pendulum MDP (one concept per module) and their pure maths.
 
-Training order (what :func:`areapo_torchrl.envs.make_training_env` composes): (:class:`PlantRandomization`),
-(:class:`ActionDelay`), :class:`GaussianReset`, (:class:`DisturbanceReset`: resets through the protocol's reset
-controller, off by default), (:class:`ObservationNoise`; this one, the first two: domain randomisation, off by
-default),
-:class:`AngleEncoding`, :class:`VelocityNormalization`, :class:`QuadraticCostReward`, (:class:`UptimeBonus`),
-(:class:`VelocityLimit`), (``StepCounter``), :class:`BernoulliTruncation`, :class:`RunningObservationNorm`,
-``InitTracker``.
+Training order (what :func:`areapo_torchrl.envs.make_training_env` composes; in brackets: off by default):
+[:class:`PlantRandomization`], [:class:`ActionDelay`], :class:`GaussianReset`, [:class:`DisturbanceReset`],
+[:class:`ObservationNoise`], :class:`AngleEncoding`, :class:`VelocityNormalization`, :class:`QuadraticCostReward`,
+[:class:`UptimeBonus`], [:class:`VelocityLimit`], [``StepCounter``], :class:`BernoulliTruncation`,
+:class:`RunningObservationNorm`, ``InitTracker``. The randomisation, the delay and the noise are the hardware stage's
+domain randomisation; :class:`DisturbanceReset` starts episodes through the evaluation protocol's reset controller.
 """
 
 from areapo_torchrl.transforms.action_delay import ActionDelay
