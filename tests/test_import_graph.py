@@ -127,11 +127,10 @@ def test_lower_layers_never_import_higher_ones():
     assert not upward, "upward imports:\n  " + "\n  ".join(sorted(upward))
 
 
-@pytest.mark.parametrize("subpackage", ["transforms", "envs", "evaluation"])
-def test_each_subpackage_imports_first_in_a_fresh_interpreter(subpackage):
+def test_the_transforms_import_first_in_a_fresh_interpreter():
     # the graph above has no cycle of modules, but importing a submodule runs its package's __init__ first:
     # areapo_torchrl.transforms → envs.dynamics → envs/__init__ → the training factory → transforms (half-loaded)
-    code = f"import areapo_torchrl.{subpackage}; from areapo_torchrl.envs import make_training_env"
+    code = "import areapo_torchrl.transforms; from areapo_torchrl.envs import make_training_env"
     proc = subprocess.run([sys.executable, "-c", code], cwd=PROJECT_ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
 

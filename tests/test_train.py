@@ -526,13 +526,15 @@ def test_checkpoint_holds_the_training_state_and_a_deployable_bundle(tiny_runs):
     assert best["best_score"] == full.best_score == max(h["eval/score"] for h in full.history if "eval/score" in h)
 
 
-def test_export_recipe_ships_a_small_policy_file_that_deploys(tiny_runs, tmp_path):
+def test_export_recipe_ships_a_small_policy_file_that_deploys(tiny_runs, tmp_path, load_script, capsys):
     """`python recipes/export_policy.py CKPT --robot pendubot --output F --seeds 1`: measured, small, loadable."""
     full = tiny_runs[0]
     output = tmp_path / "pendubot.pt"
-    command = [sys.executable, str(PROJECT_ROOT / "recipes" / "export_policy.py"), str(full.last_checkpoint)]
-    proc = subprocess.run(
-        [*command, "--robot", "pendubot", "--output", str(output), "--seeds", "1", "--threads", "1"],
+    recipe = PROJECT_ROOT / "recipes" / "export_policy.py"
+    checkpoint = str(full.last_checkpoint)
+    command = [sys.executable, str(recipe), checkpoint, "--robot", "pendubot", "--output", str(output)]
+    proc = subprocess.run(  # the command line once; the other cases call the recipe's main in-process
+        [*command, "--seeds", "1", "--threads", "1"],
         capture_output=True,
         text=True,
         timeout=300,
@@ -543,27 +545,18 @@ def test_export_recipe_ships_a_small_policy_file_that_deploys(tiny_runs, tmp_pat
     assert output.stat().st_size < os.path.getsize(full.last_checkpoint) / 2
     assert f"RealAI {shipped['evaluation']['mean_score']:.3f}" in proc.stdout
     assert isinstance(load_controller(str(output), "pendubot"), PolicyController)
-    wrong = subprocess.run(
-        [*command, "--robot", "acrobot", "--output", str(tmp_path / "a.pt")],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert wrong.returncode == 2 and "pendubot policy" in wrong.stderr and not (tmp_path / "a.pt").exists()
+
+    main = load_script(recipe, "export_policy_recipe").main
+    capsys.readouterr()
+    assert main([checkpoint, "--robot", "acrobot", "--output", str(tmp_path / "a.pt")]) == 2
+    assert "pendubot policy" in capsys.readouterr().err and not (tmp_path / "a.pt").exists()
     hardware = tmp_path / "pendubot-hardware.pt"
-    measured = subprocess.run(
-        [*command, "--robot", "pendubot", "--output", str(hardware), "--seeds", "1", "--protocol", "hardware_2025"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert measured.returncode == 0, measured.stderr
+    args = [checkpoint, "--robot", "pendubot", "--output", str(hardware), "--seeds", "1", "--protocol", "hardware_2025"]
+    assert main([*args, "--threads", "1"]) == 0
     assert torch.load(hardware, weights_only=True)["evaluation"]["protocol"] == "hardware_2025"
-    assert "(hardware_2025)" in measured.stdout
-    bad_name = subprocess.run(
-        [*command, "--robot", "pendubot", "--name", "../escape", "--seeds", "0"], capture_output=True, text=True
-    )
-    assert bad_name.returncode == 2 and "'../escape'" in bad_name.stderr
+    assert "(hardware_2025)" in capsys.readouterr().out
+    assert main([checkpoint, "--robot", "pendubot", "--name", "../escape", "--seeds", "0"]) == 2
+    assert "'../escape'" in capsys.readouterr().err
 
 
 def test_smoke_experiment_runs_from_the_command_line(tmp_path):
