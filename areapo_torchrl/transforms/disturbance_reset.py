@@ -212,7 +212,8 @@ class DisturbanceReset(RandomTransformMixin, Transform):
         generator = self.random_generator(fresh.device)
         coin = torch.rand(rows.shape, generator=generator, dtype=fresh.dtype, device=fresh.device)
         target = torch.rand((*rows.shape, 2), generator=generator, dtype=fresh.dtype, device=fresh.device)
-        chosen = (coin < self.probability) & torch.isfinite(flat_previous.index_select(0, rows)).all(-1)
+        candidates = flat_previous.index_select(0, rows)
+        chosen = (coin < self.probability) & torch.isfinite(candidates).all(-1)
         rows, target = rows[chosen], (2 * target[chosen] - 1) * math.pi  # q* ~ U[−π, π)² as GPTC-V2
         if rows.numel() == 0:
             return tensordict_reset
@@ -220,7 +221,7 @@ class DisturbanceReset(RandomTransformMixin, Transform):
         if params is not None:
             plant = PlantBatch(params.reshape(-1, params.shape[-1]).index_select(0, rows), self.plant.torque_limit)
         pushed = disturbance_burst(
-            flat_previous.index_select(0, rows),
+            candidates[chosen],
             target,
             plant,
             self.plant,
