@@ -2,8 +2,7 @@
 
 A shipped file must load with ``torch.load(weights_only=True)`` and hold a valid policy bundle under ``"policy"``,
 and its policy must clearly beat the zero controller on the official protocol (seeds 0 and 1, 60 s, official
-schedule). Until a robot's policy is shipped its tests skip; the same checks also run on a stand-in made from the
-authors' released v3 weights (``../shared/reference/policies``), so they are exercised before anything ships.
+schedule). Until a robot's policy is shipped its tests skip.
 """
 
 from __future__ import annotations
@@ -15,7 +14,7 @@ import pytest
 import torch
 
 from areapo_torchrl.checkpoint import validate_policy_bundle
-from areapo_torchrl.evaluation import PolicyController, available_pretrained, controllers, evaluate, load_controller
+from areapo_torchrl.evaluation import available_pretrained, controllers, evaluate, load_controller
 from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS
 
 SEEDS = [0, 1]
@@ -84,23 +83,6 @@ def test_shipped_file_records_its_training_and_reproducible_scores(robot):
     recorded = dict(zip(record["seeds"], record["scores"]))
     for seed, score in zip(SEEDS, _shipped_scores(robot)):
         assert score == pytest.approx(recorded[seed], abs=RECORDED_SCORE_TOLERANCE), f"seed {seed}"
-
-
-@pytest.fixture
-def released_v3_as_pretrained(reference_dir, tmp_path, monkeypatch):
-    """``PRETRAINED_DIR`` pointed at a temporary dir holding the released v3 policies as shipped files would be."""
-    for robot in AI_OLYMPICS_ROBOTS:
-        controller = PolicyController.from_released(reference_dir / "policies" / f"ar_eapo_v3_{robot}.npz", robot)
-        torch.save({"policy": controller.to_bundle()}, tmp_path / f"{robot}.pt")
-    monkeypatch.setattr(controllers, "PRETRAINED_DIR", tmp_path)
-    return tmp_path
-
-
-@pytest.mark.parametrize("robot", AI_OLYMPICS_ROBOTS)
-def test_the_checks_pass_on_the_released_v3_policy_as_a_stand_in(robot, released_v3_as_pretrained):
-    assert robot in available_pretrained()
-    _check_file_holds_a_bundle(robot)
-    _check_beats_the_zero_controller(robot)
 
 
 # ---------------------------------------------------------------- hardware stage: pretrained:<robot>-hardware

@@ -16,10 +16,8 @@ import torch
 from torchrl.envs.utils import check_env_specs
 
 DATA = Path(__file__).parent / "data"
-#: ``torch.backends.cpu.get_cpu_capability()`` where tests/data/transforms_reference.pt was recorded and checked
-RECORDED_CPU_CAPABILITY = "AVX512"
 EPS64 = torch.finfo(torch.float64).eps
-ULPS_ELSEWHERE = 16  # float64 tolerance on another CPU, in units of eps (relative, and absolute for values near 0)
+FLOAT64_ULPS = 16  # float64 tolerance, in units of eps (relative, and absolute for values near 0)
 
 
 def _load_recorder():
@@ -43,13 +41,13 @@ def test_reference_has_every_scenario(reference):
 
 @pytest.mark.parametrize("name", sorted(recorder.SCENARIOS))
 def test_rollout_is_bit_identical_to_the_reference(reference, name):
-    """Every entry exactly, except float64 entries on a CPU whose vector kernels differ from the recording one's
-    (:data:`RECORDED_CPU_CAPABILITY`): there ATen's float64 ``sin``/``cos`` differ in the last bits for some inputs,
-    so those entries may differ by a few ulps (measured on an AVX2 AMD EPYC: at most 1.5e-15 relative)."""
+    """Every entry exactly, except that a float64 entry may differ by a few ulps: ATen's float64 ``sin``/``cos``
+    kernels give different last bits on different CPUs for some inputs, and the CPU capability does not tell which
+    (seen on an AVX2 AMD EPYC and on an AVX-512 Zen 5 EPYC, against the AVX-512 recording machine: at most 1.5e-15
+    relative). float32 entries and the integer and boolean ones must match exactly on every CPU."""
     torch.set_num_threads(1)
     got, want = recorder.rollout(recorder.SCENARIOS[name]), reference[name]
     assert sorted(got) == sorted(want)
-    recording_cpu = torch.backends.cpu.get_cpu_capability() == RECORDED_CPU_CAPABILITY
     for key, expected in want.items():
         value = got[key]
         assert value.dtype == expected.dtype and value.shape == expected.shape, key
@@ -57,9 +55,9 @@ def test_rollout_is_bit_identical_to_the_reference(reference, name):
             continue
         diff = (value != expected).nonzero()
         where = f"{name}: {key!r} differs from the reference at {len(diff)} entries, first {diff[0]}"
-        if recording_cpu or value.dtype != torch.float64:
+        if value.dtype != torch.float64:
             raise AssertionError(where)
-        torch.testing.assert_close(value, expected, rtol=ULPS_ELSEWHERE * EPS64, atol=ULPS_ELSEWHERE * EPS64, msg=where)
+        torch.testing.assert_close(value, expected, rtol=FLOAT64_ULPS * EPS64, atol=FLOAT64_ULPS * EPS64, msg=where)
 
 
 @pytest.mark.parametrize("name", ["acrobot_trig", "pendubot_realaigym", "double_pendulum_trig_iros"])
