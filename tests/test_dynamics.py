@@ -228,7 +228,7 @@ def test_unknown_preset_names_the_allowed_ones():
 
 @pytest.mark.parametrize("dt", [0.0, -0.002, float("nan")])
 def test_non_positive_dt(dt):
-    with pytest.raises(ValueError, match="dt must be > 0"):
+    with pytest.raises(ValueError, match=r"dt must be a finite number > 0 \(seconds\)"):
         step(torch.zeros(4), torch.zeros(2), ICRA_PLANT, dt)
 
 

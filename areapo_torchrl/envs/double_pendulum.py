@@ -31,11 +31,11 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from areapo_torchrl.envs.dynamics import (
-    INTEGRATORS,
     PLANT_VECTOR_FIELDS,
     Plant,
     PlantBatch,
     PlantParams,
+    check_integration,
     clip_torque,
     step_clipped,
 )
@@ -193,12 +193,6 @@ def _check_choice(name: str, value: object, allowed: Sequence[str]) -> None:
         raise ValueError(f"unknown {name} {value!r}; allowed: {list(allowed)}")
 
 
-def _check_dt(dt: float) -> float:
-    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
-        raise ValueError(f"dt must be a finite number > 0 (seconds), got {dt!r}")
-    return float(dt)
-
-
 class DoublePendulumEnv(EnvBase):
     """Vectorised RealAIGym double pendulum (stateless: the state travels in the tensordict).
 
@@ -283,7 +277,7 @@ class DoublePendulumEnv(EnvBase):
         seed: int | None = None,
     ):
         _check_choice("robot", robot, ROBOTS)
-        _check_choice("integrator", integrator, INTEGRATORS)
+        check_integration(dt, integrator, substeps)
         _check_choice("action_mode", action_mode, ACTION_MODES)
         if dtype not in _DTYPES:
             raise TypeError(f"dtype must be one of {list(_DTYPES)}, got {dtype!r}")
@@ -296,9 +290,7 @@ class DoublePendulumEnv(EnvBase):
         super().__init__(device=device, batch_size=batch_size)
         self.robot = robot
         self.plant = resolve_plant(plant)
-        self.dt = _check_dt(dt)
-        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
-            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        self.dt = float(dt)
         self.substeps = substeps
         self.integrator = integrator
         self.dtype = dtype

@@ -36,6 +36,7 @@ __all__ = [
     "PLANT_VECTOR_FIELDS",
     "PlantBatch",
     "PlantParams",
+    "check_integration",
     "coriolis_matrix",
     "end_effector_height",
     "fold_plant",
@@ -449,6 +450,19 @@ def clip_torque(torque: torch.Tensor, p: Plant | _Folded) -> torch.Tensor:
     return torch.maximum(torch.minimum(torque, limit), -limit)
 
 
+def check_integration(dt: float, integrator: str = "rk4", substeps: int = 1) -> float:
+    """``dt`` as a float, after checking the integration settings that :func:`step` takes: ``dt`` a finite number
+    > 0 (seconds), ``integrator`` one of :data:`INTEGRATORS`, ``substeps`` an integer ≥ 1. A bad one raises a
+    ``ValueError`` that names it, its value and what is allowed."""
+    if isinstance(dt, bool) or not isinstance(dt, numbers.Real) or not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a finite number > 0 (seconds), got {dt!r}")
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"unknown integrator {integrator!r}; allowed: {list(INTEGRATORS)}")
+    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+    return float(dt)
+
+
 def step(
     state: torch.Tensor,
     torque: torch.Tensor,
@@ -466,12 +480,7 @@ def step(
     RK4: ``k = (k1 + 2(k2 + k3) + k4)/6`` with ``k1 = f(x)``, ``k2 = f(x + dt/2·k1)``, ``k3 = f(x + dt/2·k2)``,
     ``k4 = f(x + dt·k3)``; Euler: ``k = f(x)`` (``Simulator.step`` of RealAIGym).
     """
-    if not dt > 0:
-        raise ValueError(f"dt must be > 0, got {dt!r}")
-    if integrator not in INTEGRATORS:
-        raise ValueError(f"unknown integrator {integrator!r}; allowed: {list(INTEGRATORS)}")
-    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
-        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+    check_integration(dt, integrator, substeps)
     _check_last_dim("state", state, 4)
     torque = clip_torque(torque, p)
     # the state, torque and per-env plant broadcast; the rows of step_clipped need one batch shape

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from areapo_torchrl.envs.double_pendulum import ACTUATED_JOINTS, ROBOTS, action_to_torque_matrix, resolve_plant
-from areapo_torchrl.envs.dynamics import INTEGRATORS, PlantParams, clip_torque, step
+from areapo_torchrl.envs.dynamics import PlantParams, check_integration, clip_torque, step
 from areapo_torchrl.transforms import BernoulliTruncation, GaussianReset, QuadraticCostReward
 from areapo_torchrl.transforms.functional import encode_observation, observation_dim
 from areapo_torchrl.transforms.gaussian_reset import resolve_reset_std
@@ -57,10 +57,7 @@ class DoublePendulumGymEnv(gym.Env):
     ):
         if robot not in ROBOTS:
             raise ValueError(f"unknown robot {robot!r}; allowed: {list(ROBOTS)}")
-        if integrator not in INTEGRATORS:
-            raise ValueError(f"unknown integrator {integrator!r}; allowed: {list(INTEGRATORS)}")
-        if not (isinstance(dt, (int, float)) and not isinstance(dt, bool) and math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a finite number > 0 (seconds), got {dt!r}")
+        check_integration(dt, integrator)
         if max_episode_steps is not None and (not isinstance(max_episode_steps, int) or max_episode_steps <= 0):
             raise ValueError(f"max_episode_steps must be None or a positive int, got {max_episode_steps!r}")
         reset_std = resolve_reset_std(reset_std)

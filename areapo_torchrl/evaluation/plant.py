@@ -23,7 +23,7 @@ from types import ModuleType, SimpleNamespace
 import numpy as np
 import torch
 
-from areapo_torchrl.envs.dynamics import INTEGRATORS, PlantParams, joint_accelerations
+from areapo_torchrl.envs.dynamics import PlantParams, check_integration, joint_accelerations
 
 __all__ = ["BACKENDS", "EvaluationPlant", "PerturbedPlant"]
 
@@ -41,10 +41,7 @@ class EvaluationPlant:
     """
 
     def __init__(self, params: PlantParams, dt: float, integrator: str = "rk4", backend: str = "auto") -> None:
-        if not dt > 0:
-            raise ValueError(f"dt must be > 0, got {dt!r}")
-        if integrator not in INTEGRATORS:
-            raise ValueError(f"unknown integrator {integrator!r}; allowed: {list(INTEGRATORS)}")
+        check_integration(dt, integrator)
         if backend not in BACKENDS:
             raise ValueError(f"unknown backend {backend!r}; allowed: {list(BACKENDS)}")
         self.backend = backend

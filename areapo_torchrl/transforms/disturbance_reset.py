@@ -29,10 +29,10 @@ from tensordict.utils import NestedKey
 from torchrl.envs import Transform
 
 from areapo_torchrl.envs.dynamics import (
-    INTEGRATORS,
     Plant,
     PlantBatch,
     PlantParams,
+    check_integration,
     clip_torque,
     gravity_vector,
     step_clipped,
@@ -76,15 +76,6 @@ def check_disturbance_probability(p: float, name: str = "probability") -> float:
     return float(p)
 
 
-def _check_integration(dt: float, integrator: str, substeps: int) -> None:
-    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (math.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be a finite number > 0 (seconds), got {dt!r}")
-    if integrator not in INTEGRATORS:
-        raise ValueError(f"unknown integrator {integrator!r}; allowed: {list(INTEGRATORS)}")
-    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
-        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
-
-
 def disturbance_burst(
     state: torch.Tensor,
     target: torch.Tensor,
@@ -102,7 +93,7 @@ def disturbance_burst(
     ``plant`` integrates (one plant or a :class:`PlantBatch` per row); ``compensation_plant`` gives ``G(q)`` (the
     protocol compensates with its nominal model); ``gains.dt`` is the PID's own dt as it runs at this dt.
     """
-    _check_integration(dt, integrator, substeps)
+    check_integration(dt, integrator, substeps)
     if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 0:
         raise ValueError(f"n_steps must be an integer >= 0, got {n_steps!r}")
     if state.shape[-1:] != (4,) or target.shape != (*state.shape[:-1], 2):
@@ -179,7 +170,7 @@ class DisturbanceReset(RandomTransformMixin, Transform):
         super().__init__(in_keys=[], out_keys=[])
         if not isinstance(plant, PlantParams):
             raise TypeError(f"plant must be a PlantParams (the base env's plant), got {type(plant).__name__}")
-        _check_integration(dt, integrator, substeps)
+        check_integration(dt, integrator, substeps)
         if not isinstance(push, ResetPush):
             raise TypeError(f"push must be a ResetPush (e.g. Protocol.reset_push()), got {type(push).__name__}")
         self.plant, self.dt, self.integrator, self.substeps = plant, float(dt), integrator, substeps
