@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
+from hydra.errors import MissingConfigException
 
 from areapo_torchrl.evaluation import PolicyController
 from areapo_torchrl.modules.networks import PolicyNetwork
@@ -61,15 +62,11 @@ def test_recipe_end_to_end(reference_dir, tmp_path):
     assert "mean" in done.stdout and "score" in done.stdout
 
 
-def test_unknown_robot_exits_non_zero(tmp_path):
-    done = subprocess.run(
-        [sys.executable, str(RECIPE), "robot=cartpole", "policy=zero"],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert done.returncode != 0 and "cartpole" in done.stderr and "acrobot" in done.stderr
+def test_unknown_robot_is_named_with_the_robots_there_are():
+    """robot=cartpole fails where hydra composes the config (before the recipe runs), naming it and the options."""
+    with pytest.raises(MissingConfigException) as error:
+        _run_in_process(["robot=cartpole", "policy=zero"])
+    assert "cartpole" in str(error.value) and "acrobot" in str(error.value) and "pendubot" in str(error.value)
 
 
 def test_bad_policy_spec_exits_with_a_clear_message(tmp_path, capsys):

@@ -559,7 +559,7 @@ def test_export_recipe_ships_a_small_policy_file_that_deploys(tiny_runs, tmp_pat
     assert "'../escape'" in capsys.readouterr().err
 
 
-def test_smoke_experiment_runs_from_the_command_line(tmp_path):
+def test_smoke_experiment_runs_from_the_command_line(tmp_path, load_script):
     """`python recipes/train.py +experiment=smoke`: offline wandb run, metrics, checkpoints that evaluate."""
     run_dir = tmp_path / "smoke"
     env = {**os.environ, "WANDB_MODE": "offline", "WANDB_SILENT": "true"}
@@ -604,37 +604,20 @@ def test_smoke_experiment_runs_from_the_command_line(tmp_path):
     for name in ("last.pt", "best.pt"):
         state = load_checkpoint(run_dir / "checkpoints" / name)
         assert state["frames"] == 2048 or name == "best.pt"
-    _evaluates(run_dir / "checkpoints" / "last.pt", tmp_path / "results.json", env)
+    _evaluates(run_dir / "checkpoints" / "last.pt", tmp_path / "results.json", load_script)
 
 
-def _evaluates(path: Path, output: Path, env: dict) -> None:
-    """The checkpoint deploys: as a controller, and in `recipes/evaluate.py policy=<path>` (a 1 s trial)."""
-    evaluation = pytest.importorskip("areapo_torchrl.evaluation")
-    if not hasattr(evaluation, "load_controller"):
-        pytest.skip("areapo_torchrl.evaluation.load_controller is not available yet")
-    controller = evaluation.load_controller(str(path), "pendubot")
+def _evaluates(path: Path, output: Path, load_script) -> None:
+    """The checkpoint deploys: as a controller, and in `recipes/evaluate.py policy=<path>` (a 1 s trial, in-process:
+    tests/test_evaluation_recipe.py runs that recipe from the command line)."""
+    controller = load_controller(str(path), "pendubot")
     torque = controller(torch.zeros(3, 4))
     assert torque.shape == (3, 2) and torch.all(torque[:, 1] == 0) and torch.all(torque.abs() <= 6.0)
-    if not (PROJECT_ROOT / "recipes" / "evaluate.py").is_file():
-        pytest.skip("recipes/evaluate.py is not available yet")
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "recipes/evaluate.py",
-            "robot=pendubot",
-            f"policy={path}",
-            "duration=1.0",
-            "plots.enabled=false",
-            "progress=false",
-            f"output={output}",
-        ],
-        cwd=PROJECT_ROOT,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    recipe = load_script(PROJECT_ROOT / "recipes" / "evaluate.py", "areapo_evaluate_recipe_for_train_tests")
+    overrides = ["robot=pendubot", f"policy={path}", "duration=1.0", "plots.enabled=false", "progress=false"]
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base=None):
+        cfg = compose("evaluate", overrides=[*overrides, f"output={output}"])
+    assert recipe.run(cfg) == 0
     assert 0.0 <= json.loads(output.read_text())["mean_score"] <= 1.0
 
 

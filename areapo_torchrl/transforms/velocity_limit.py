@@ -39,7 +39,10 @@ class VelocityLimit(Transform):
         penalty: c ≥ 0 subtracted from the reward on a violation (0: none). At least one of the two must act.
         state_key, reward_key, terminated_key, done_key: the entries it reads and writes.
 
-    Place it after the reward transform (it edits ``("next", "reward")``).
+    Place it after the reward transform (it edits ``("next", "reward")``). A terminated step is valued ``r − c`` with
+    no bootstrap: a critic that has never seen a termination (a fine-tune of a shipped policy) can rate bad states
+    below −c and teach the policy to end episodes on purpose; use a larger c or ``terminate=False`` there
+    (``docs/hardware_stage.md``).
     """
 
     def __init__(
