@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
-from test_train import CONFIG_DIR, PROJECT_ROOT, TINY, compose_config
+from test_evaluation_recipe import run_evaluate_recipe
+from test_train import PROJECT_ROOT, TINY, compose_config
 
 from areapo_torchrl.checkpoint import load_checkpoint
 from areapo_torchrl.evaluation import evaluate
@@ -127,23 +127,14 @@ def test_sharded_evaluation_equals_the_in_process_one(ray_local):
     np.testing.assert_array_equal(lqr[0].trajectories.states, lqr[1].trajectories.states)
 
 
-def _evaluate_config(overrides: list[str]):
-    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base=None):
-        return compose("evaluate", overrides=overrides)
-
-
 @needs_ray
 def test_evaluate_recipe_with_backend_ray_writes_the_in_process_results(ray_local, tmp_path):
-    spec = importlib.util.spec_from_file_location("areapo_evaluate_recipe", PROJECT_ROOT / "recipes" / "evaluate.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
     common = ["robot=acrobot", "policy=pretrained:acrobot", "seeds=3", "duration=2.0", "plots.enabled=false"]
     common.append("progress=false")
     outputs = {}
     for backend in ("local", "ray"):
         outputs[backend] = tmp_path / f"{backend}.json"
-        cfg = _evaluate_config([*common, f"backend={backend}", f"output={outputs[backend]}", "ray.shards=3"])
-        assert module.run(cfg) == 0
+        assert run_evaluate_recipe([*common, f"backend={backend}", f"output={outputs[backend]}", "ray.shards=3"]) == 0
     local, sharded = (json.loads(outputs[b].read_text()) for b in ("local", "ray"))
     assert sharded["trials"] == local["trials"] and sharded["mean_score"] == local["mean_score"]
 

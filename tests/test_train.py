@@ -19,6 +19,7 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
+from test_evaluation_recipe import run_evaluate_recipe
 
 from areapo_torchrl.checkpoint import CheckpointError, export_policy, load_checkpoint
 from areapo_torchrl.evaluation import PolicyController, load_controller
@@ -559,7 +560,7 @@ def test_export_recipe_ships_a_small_policy_file_that_deploys(tiny_runs, tmp_pat
     assert "'../escape'" in capsys.readouterr().err
 
 
-def test_smoke_experiment_runs_from_the_command_line(tmp_path, load_script):
+def test_smoke_experiment_runs_from_the_command_line(tmp_path):
     """`python recipes/train.py +experiment=smoke`: offline wandb run, metrics, checkpoints that evaluate."""
     run_dir = tmp_path / "smoke"
     env = {**os.environ, "WANDB_MODE": "offline", "WANDB_SILENT": "true"}
@@ -604,20 +605,17 @@ def test_smoke_experiment_runs_from_the_command_line(tmp_path, load_script):
     for name in ("last.pt", "best.pt"):
         state = load_checkpoint(run_dir / "checkpoints" / name)
         assert state["frames"] == 2048 or name == "best.pt"
-    _evaluates(run_dir / "checkpoints" / "last.pt", tmp_path / "results.json", load_script)
+    _evaluates(run_dir / "checkpoints" / "last.pt", tmp_path / "results.json")
 
 
-def _evaluates(path: Path, output: Path, load_script) -> None:
+def _evaluates(path: Path, output: Path) -> None:
     """The checkpoint deploys: as a controller, and in `recipes/evaluate.py policy=<path>` (a 1 s trial, in-process:
     tests/test_evaluation_recipe.py runs that recipe from the command line)."""
     controller = load_controller(str(path), "pendubot")
     torque = controller(torch.zeros(3, 4))
     assert torque.shape == (3, 2) and torch.all(torque[:, 1] == 0) and torch.all(torque.abs() <= 6.0)
-    recipe = load_script(PROJECT_ROOT / "recipes" / "evaluate.py", "areapo_evaluate_recipe_for_train_tests")
     overrides = ["robot=pendubot", f"policy={path}", "duration=1.0", "plots.enabled=false", "progress=false"]
-    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base=None):
-        cfg = compose("evaluate", overrides=[*overrides, f"output={output}"])
-    assert recipe.run(cfg) == 0
+    assert run_evaluate_recipe([*overrides, f"output={output}"]) == 0
     assert 0.0 <= json.loads(output.read_text())["mean_score"] <= 1.0
 
 
