@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from test_evaluation_recipe import run_evaluate_recipe
+from hydra_recipe import run_hydra_recipe
 from test_train import PROJECT_ROOT, TINY, compose_config
 
 from areapo_torchrl.checkpoint import load_checkpoint
@@ -134,7 +134,8 @@ def test_evaluate_recipe_with_backend_ray_writes_the_in_process_results(ray_loca
     outputs = {}
     for backend in ("local", "ray"):
         outputs[backend] = tmp_path / f"{backend}.json"
-        assert run_evaluate_recipe([*common, f"backend={backend}", f"output={outputs[backend]}", "ray.shards=3"]) == 0
+        overrides = [*common, f"backend={backend}", f"output={outputs[backend]}", "ray.shards=3"]
+        assert run_hydra_recipe("evaluate", overrides) == 0
     local, sharded = (json.loads(outputs[b].read_text()) for b in ("local", "ray"))
     assert sharded["trials"] == local["trials"] and sharded["mean_score"] == local["mean_score"]
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import subprocess
@@ -11,29 +10,14 @@ from pathlib import Path
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 from hydra.errors import MissingConfigException
+from hydra_recipe import run_hydra_recipe
 
 from areapo_torchrl.evaluation import PolicyController
 from areapo_torchrl.modules.networks import PolicyNetwork
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 RECIPE = PROJECT_ROOT / "recipes" / "evaluate.py"
-CONFIGS = PROJECT_ROOT / "configs"
-
-
-def _recipe():
-    spec = importlib.util.spec_from_file_location("evaluate_recipe", RECIPE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def run_evaluate_recipe(overrides: list[str]) -> int:
-    """``recipes/evaluate.py <overrides>`` in-process: the composed config's run, its exit code returned."""
-    with initialize_config_dir(version_base=None, config_dir=str(CONFIGS)):
-        cfg = compose("evaluate", overrides=overrides)
-    return _recipe().run(cfg)
 
 
 def test_recipe_end_to_end(reference_dir, tmp_path):
@@ -66,23 +50,23 @@ def test_recipe_end_to_end(reference_dir, tmp_path):
 def test_unknown_robot_is_named_with_the_robots_there_are():
     """robot=cartpole fails where hydra composes the config (before the recipe runs), naming it and the options."""
     with pytest.raises(MissingConfigException) as error:
-        run_evaluate_recipe(["robot=cartpole", "policy=zero"])
+        run_hydra_recipe("evaluate", ["robot=cartpole", "policy=zero"])
     assert "cartpole" in str(error.value) and "acrobot" in str(error.value) and "pendubot" in str(error.value)
 
 
 def test_bad_policy_spec_exits_with_a_clear_message(tmp_path, capsys):
-    code = run_evaluate_recipe([f"output={tmp_path}/r.json", "policy=no/such/policy.pt"])
+    code = run_hydra_recipe("evaluate", [f"output={tmp_path}/r.json", "policy=no/such/policy.pt"])
     assert code == 2
     assert "bad policy spec 'no/such/policy.pt'" in capsys.readouterr().err
-    assert run_evaluate_recipe([f"output={tmp_path}/r.json", "policy=zero", "seeds=[-3]"]) == 2
-    assert run_evaluate_recipe([f"output={tmp_path}/r.json", "policy=zero", "protocol=sim_1999"]) == 2
+    assert run_hydra_recipe("evaluate", [f"output={tmp_path}/r.json", "policy=zero", "seeds=[-3]"]) == 2
+    assert run_hydra_recipe("evaluate", [f"output={tmp_path}/r.json", "policy=zero", "protocol=sim_1999"]) == 2
     assert not (tmp_path / "r.json").exists()
 
 
 def test_a_policy_file_that_is_no_npz_exits_with_its_name(tmp_path, capsys):
     bad = tmp_path / "policy.npz"
     bad.write_bytes(b"\x80\x04 a pickle or anything else")
-    assert run_evaluate_recipe([f"output={tmp_path}/r.json", f"policy={bad}"]) == 2
+    assert run_hydra_recipe("evaluate", [f"output={tmp_path}/r.json", f"policy={bad}"]) == 2
     err = capsys.readouterr().err
     assert f"cannot read {bad}" in err and "policy=<file> must be a released AR-EAPO policy (*.npz" in err
     assert not (tmp_path / "r.json").exists()
@@ -94,14 +78,15 @@ def test_non_finite_result_exits_non_zero_but_writes_the_results(tmp_path, capsy
         network.mean.bias.fill_(math.nan)
     bundle = PolicyController(network, "acrobot").to_bundle()
     torch.save({"policy": bundle}, tmp_path / "nan.pt")
-    code = run_evaluate_recipe(
+    code = run_hydra_recipe(
+        "evaluate",
         [
             f"output={tmp_path}/r.json",
             f"policy={tmp_path}/nan.pt",
             "duration=0.5",
             "plots.enabled=false",
             "progress=false",
-        ]
+        ],
     )
     assert code == 3
     assert "non-finite" in capsys.readouterr().err

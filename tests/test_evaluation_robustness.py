@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from dataclasses import replace
 from pathlib import Path
@@ -10,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
+from hydra_recipe import run_hydra_recipe
 
 from areapo_torchrl.envs.dynamics import PlantParams, step
 from areapo_torchrl.evaluation import evaluate, load_controller
@@ -138,12 +137,7 @@ def test_a_plant_that_blows_up_is_reported_per_trial():
 
 
 def _run_recipe(overrides):
-    spec = importlib.util.spec_from_file_location("robustness_recipe", PROJECT_ROOT / "recipes" / "robustness.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    with initialize_config_dir(version_base=None, config_dir=str(PROJECT_ROOT / "configs")):
-        cfg = compose("robustness", overrides=overrides)
-    return module.run(cfg)
+    return run_hydra_recipe("robustness", overrides)
 
 
 def test_recipe_writes_json_csv_and_plot(tmp_path):

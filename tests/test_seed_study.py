@@ -3,15 +3,14 @@ one end-to-end run of the recipe on two tiny training runs, and its refusals of 
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import re
 from pathlib import Path
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
-from test_train import CONFIG_DIR, PROJECT_ROOT, TINY, compose_config
+from hydra_recipe import run_hydra_recipe
+from test_train import TINY, compose_config
 
 from areapo_torchrl.checkpoint import load_checkpoint
 from areapo_torchrl.evaluation import evaluate
@@ -29,8 +28,6 @@ from areapo_torchrl.evaluation.seed_study import (
     run_summary,
 )
 from areapo_torchrl.training.loop import train
-
-RECIPE = PROJECT_ROOT / "recipes" / "seed_study.py"
 
 
 def _row(frames: float, wall_time_s: float, score: float) -> dict[str, float]:
@@ -139,17 +136,8 @@ def tiny_runs(tmp_path_factory):
     return root
 
 
-def _recipe():
-    spec = importlib.util.spec_from_file_location("seed_study_recipe", RECIPE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def _run_recipe(overrides: list[str]) -> int:
-    with initialize_config_dir(version_base=None, config_dir=str(CONFIG_DIR)):
-        cfg = compose("seed_study", overrides=overrides)
-    return _recipe().run(cfg)
+    return run_hydra_recipe("seed_study", overrides)
 
 
 def _study_overrides(root: Path, output: Path) -> list[str]:

@@ -18,8 +18,8 @@ from pathlib import Path
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
+from hydra_recipe import run_hydra_recipe
 from omegaconf import OmegaConf
-from test_evaluation_recipe import run_evaluate_recipe
 
 from areapo_torchrl.checkpoint import CheckpointError, export_policy, load_checkpoint
 from areapo_torchrl.evaluation import PolicyController, load_controller
@@ -615,7 +615,7 @@ def _evaluates(path: Path, output: Path) -> None:
     torque = controller(torch.zeros(3, 4))
     assert torque.shape == (3, 2) and torch.all(torque[:, 1] == 0) and torch.all(torque.abs() <= 6.0)
     overrides = ["robot=pendubot", f"policy={path}", "duration=1.0", "plots.enabled=false", "progress=false"]
-    assert run_evaluate_recipe([*overrides, f"output={output}"]) == 0
+    assert run_hydra_recipe("evaluate", [*overrides, f"output={output}"]) == 0
     assert 0.0 <= json.loads(output.read_text())["mean_score"] <= 1.0
 
 
