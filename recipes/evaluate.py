@@ -25,7 +25,7 @@ from areapo_torchrl.evaluation import (
     make_schedule,
 )
 from areapo_torchrl.evaluation.animation import animate_trial
-from areapo_torchrl.evaluation.plots import plot_scores, plot_timeseries
+from areapo_torchrl.evaluation.plots import plot_recovery, plot_scores, plot_timeseries
 from areapo_torchrl.evaluation.recipe_cli import EXIT_BAD_INPUT, EXIT_NONFINITE, EXIT_OK, exit_with, fail
 from areapo_torchrl.evaluation.schedule import check_seeds
 
@@ -114,7 +114,8 @@ def run(cfg: DictConfig) -> int:
                 labels=seeds,
                 title=f"{robot}, {policy}: mean {result.mean_score:.3f}",
             )
-            print(f"plots: {stem}_timeseries.png, {stem}_scores.png")
+            plot_recovery(result.recovery, f"{stem}_recovery.png", title=f"{robot}, {policy}, {protocol.name}")
+            print(f"plots: {stem}_timeseries.png, {stem}_scores.png, {stem}_recovery.png")
         if cfg.gif.enabled:
             gif = animate_trial(
                 series["t"],

@@ -41,10 +41,11 @@ def test_recipe_end_to_end(reference_dir, tmp_path):
     assert summary["mean_score"] == pytest.approx(sum(t["score"] for t in summary["trials"]) / 2)
     assert [t["seed"] for t in summary["trials"]] == [0, 1]
     assert len(summary["trials"][0]["reset_times"]) == 15 and len(summary["trials"][0]["reset_targets"][0]) == 2
-    for name in ("results_timeseries.png", "results_scores.png", "results_best.gif"):
+    assert summary["recovery"]["n_windows"] == sum(len(t["recovery_times"]) for t in summary["trials"])
+    for name in ("results_timeseries.png", "results_scores.png", "results_recovery.png", "results_best.gif"):
         assert (tmp_path / "out" / name).stat().st_size > 1000, name
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no outputs/, .hydra/ or log files
-    assert "mean" in done.stdout and "score" in done.stdout
+    assert "mean" in done.stdout and "score" in done.stdout and "recovery" in done.stdout
 
 
 def test_unknown_robot_is_named_with_the_robots_there_are():

@@ -19,6 +19,7 @@ from areapo_torchrl.evaluation.pid import PIDGains, PointPID, point_pid_torque
 from areapo_torchrl.evaluation.plant import EvaluationPlant
 from areapo_torchrl.evaluation.protocol import PROTOCOLS, Protocol, get_protocol
 from areapo_torchrl.evaluation.realaigym import RealAIGymController
+from areapo_torchrl.evaluation.recovery import TrialRecovery, recovery_summary, trial_recovery
 from areapo_torchrl.evaluation.reset_controller import ResetController
 from areapo_torchrl.evaluation.rollout import Rollout, Trajectories, simulate, time_grid
 from areapo_torchrl.evaluation.schedule import DisturbanceSchedule
@@ -39,6 +40,7 @@ __all__ = [
     "ResetController",
     "Rollout",
     "Trajectories",
+    "TrialRecovery",
     "ZeroController",
     "available_pretrained",
     "check_robot",
@@ -51,8 +53,10 @@ __all__ = [
     "load_controller",
     "make_schedule",
     "point_pid_torque",
+    "recovery_summary",
     "simulate",
     "solve_care",
     "time_grid",
+    "trial_recovery",
     "uptime",
 ]

@@ -3,6 +3,8 @@
 * :func:`plot_timeseries`: the report's time-series figure of one trial: q, q̇ and τ over time, reference lines at
   ±π and 0 (angles), 0 (velocities), 0 and ±τ_limit (torques), the reset windows shaded.
 * :func:`plot_scores`: the score of every trial (labelled by seed) and the mean.
+* :func:`plot_recovery`: how long the controller takes to be up again after each reset (a histogram over the
+  windows of all trials), with the first swing-ups from rest.
 * :func:`plot_learning_curve`: evaluation score vs frames of training runs (their ``evaluations.csv``), with
   optional reference lines.
 """
@@ -17,11 +19,12 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.ticker import EngFormatter
+from matplotlib.ticker import EngFormatter, MaxNLocator
 
 from areapo_torchrl.evaluation.evaluation_log import read_evaluation_log
+from areapo_torchrl.evaluation.recovery import TrialRecovery, recovery_summary
 
-__all__ = ["CurveSource", "plot_learning_curve", "plot_scores", "plot_timeseries", "reset_windows"]
+__all__ = ["CurveSource", "plot_learning_curve", "plot_recovery", "plot_scores", "plot_timeseries", "reset_windows"]
 
 JOINT_COLORS = ("tab:blue", "tab:orange")
 RESET_COLOR = "tab:red"
@@ -43,6 +46,20 @@ def _new_figure(width: float, height: float, rows: int = 1) -> tuple[Figure, Seq
     FigureCanvasAgg(figure)
     axes = figure.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
     return figure, axes
+
+
+def _save_with_legend(
+    figure: Figure, ax, path: str | Path, title: str, *, grid: str = "y", legend: str = "upper right"
+) -> Path:
+    """Grid lines (``grid``: ``"y"`` or ``"both"``), the legend (at ``legend``) and the title on ``ax``; saves
+    ``figure`` to ``path`` and returns it."""
+    ax.grid(axis=grid, alpha=0.3)
+    ax.legend(loc=legend, fontsize=8)
+    if title:
+        ax.set_title(title)
+    path = Path(path)
+    figure.savefig(path, dpi=110)
+    return path
 
 
 def plot_timeseries(
@@ -105,13 +122,38 @@ def plot_scores(
     ax.set_xlabel("seed")
     ax.set_ylabel("RealAI score (uptime / duration)")
     ax.set_ylim(0, 1)
-    ax.grid(axis="y", alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8)
-    if title:
-        ax.set_title(title)
-    path = Path(path)
-    figure.savefig(path, dpi=110)
-    return path
+    return _save_with_legend(figure, ax, path, title)
+
+
+def plot_recovery(
+    recovery: Sequence[TrialRecovery], path: str | Path, *, title: str = "", bin_width: float = 0.05
+) -> Path:
+    """Save a histogram of the recovery times after the resets over all windows of ``recovery`` (one
+    :class:`~areapo_torchrl.evaluation.recovery.TrialRecovery` per trial), the first swing-ups from rest beside them,
+    the mean and median as lines and the windows that never recovered in the legend, to ``path``; returns the path."""
+    if not (math.isfinite(bin_width) and bin_width > 0):
+        raise ValueError(f"bin_width must be a finite number of seconds > 0, got {bin_width!r}")
+    summary = recovery_summary(recovery)
+    times = np.concatenate([np.asarray(r.recovery_times) for r in recovery]) if recovery else np.zeros(0)
+    times = times[~np.isnan(times)]
+    first = np.array([r.first_swingup_time for r in recovery], dtype=np.float64)
+    first = first[~np.isnan(first)]
+    top = max([bin_width, *times.tolist(), *first.tolist()])
+    bins = np.arange(0.0, top + 2 * bin_width, bin_width)
+    figure, (ax,) = _new_figure(6.5, 3.5)
+    ax.hist(times, bins=bins, color="tab:blue", alpha=0.8, label=f"after a reset ({times.size} windows)")
+    if first.size:
+        ax.hist(first, bins=bins, color="tab:orange", alpha=0.8, label=f"first swing-up from rest ({first.size})")
+    if times.size:
+        for stat, style in (("mean", "-"), ("median", "--")):
+            value = summary[f"recovery_{stat}"]
+            ax.axvline(value, color="k", lw=1.0, ls=style, label=f"{stat} {value:.3f} s")
+    if summary["n_not_recovered"]:
+        ax.plot([], [], " ", label=f"{summary['n_not_recovered']} windows not up again before the next reset")
+    ax.set_xlabel("time from the controller's start to up [s]")
+    ax.set_ylabel("windows")
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    return _save_with_legend(figure, ax, path, title)
 
 
 def _learning_curve(label: str, source: CurveSource) -> tuple[np.ndarray, np.ndarray]:
@@ -166,10 +208,4 @@ def plot_learning_curve(
     ax.set_xlim(left=0)
     ax.set_xlabel("frames")
     ax.set_ylabel("evaluation score (RealAI: uptime / duration)")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    if title:
-        ax.set_title(title)
-    path = Path(output)
-    figure.savefig(path, dpi=110)
-    return path
+    return _save_with_legend(figure, ax, output, title, grid="both", legend="best")

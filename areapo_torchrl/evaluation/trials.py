@@ -18,7 +18,8 @@ import torch
 from areapo_torchrl.evaluation.controllers import load_controller
 from areapo_torchrl.evaluation.plant import EvaluationPlant
 from areapo_torchrl.evaluation.protocol import Protocol, get_protocol
-from areapo_torchrl.evaluation.rollout import Trajectories, simulate
+from areapo_torchrl.evaluation.recovery import TrialRecovery, describe_recovery, recovery_summary, trial_recovery
+from areapo_torchrl.evaluation.rollout import Rollout, Trajectories, simulate
 from areapo_torchrl.evaluation.schedule import DisturbanceSchedule, check_seeds
 from areapo_torchrl.evaluation.score import count_swingups, uptime
 from areapo_torchrl.robots import check_robot
@@ -60,6 +61,8 @@ class EvaluationResult:
         nonfinite_time: time of the first non-finite state (NaN if none).
         abort_time: time of the hardware protocol's safety abort (NaN if none).
         schedule: the disturbance schedule; ``reset_intervals`` the reset windows that actually ran.
+        recovery: per trial, the time to be up after t = 0 and after each reset, and the time down again
+            (:mod:`~areapo_torchrl.evaluation.recovery`).
         trajectories: recorded time series (``record=`` of :func:`evaluate`), else None.
         wall_time: seconds the simulation took.
     """
@@ -75,6 +78,7 @@ class EvaluationResult:
     abort_time: np.ndarray
     schedule: DisturbanceSchedule
     reset_intervals: list[list[tuple[float, float]]]
+    recovery: list[TrialRecovery]
     trajectories: Trajectories | None = None
     wall_time: float = 0.0
     controller: str = field(default="")
@@ -100,10 +104,17 @@ class EvaluationResult:
     def best_trial(self) -> int:
         return int(np.argmax(self.score))
 
+    @property
+    def mean_recovery_time(self) -> float:
+        """Mean time to be up again after a reset [s], over the windows of all trials that recovered (NaN: none)."""
+        return float(recovery_summary(self.recovery)["recovery_mean"])
+
     def trials(self) -> list[dict[str, Any]]:
-        """Per trial ``{seed, score, uptime, n_swingups, reset_times, reset_targets, reset_intervals, ...}``."""
+        """Per trial ``{seed, score, uptime, n_swingups, reset_times, reset_targets, reset_intervals,
+        first_swingup_time, recovery_times, time_down_after_recovery, ...}``."""
         rows = []
         for i in range(self.n_trials):
+            recovery = self.recovery[i]
             row: dict[str, Any] = {
                 "seed": None if self.seeds is None else self.seeds[i],
                 "score": float(self.score[i]),
@@ -111,6 +122,9 @@ class EvaluationResult:
                 "n_swingups": int(self.n_swingups[i]),
                 **self.schedule.trial(i),
                 "reset_intervals": [list(w) for w in self.reset_intervals[i]],
+                "first_swingup_time": _json_float(recovery.first_swingup_time),
+                "recovery_times": _json_clean(recovery.recovery_times.tolist()),
+                "time_down_after_recovery": recovery.time_down_after_recovery.tolist(),
                 "nonfinite_time": _json_float(self.nonfinite_time[i]),
             }
             if not math.isnan(self.abort_time[i]):
@@ -131,6 +145,7 @@ class EvaluationResult:
                 "mean_score": self.mean_score,
                 "std_score": self.std_score,
                 "all_finite": self.all_finite,
+                "recovery": recovery_summary(self.recovery),
                 "wall_time": self.wall_time,
                 "trials": self.trials(),
             }
@@ -138,14 +153,27 @@ class EvaluationResult:
 
     def table(self) -> str:
         """A plain-text table of the trials and the mean."""
-        lines = [f"{'seed':>6} {'score':>7} {'uptime [s]':>10} {'swing-ups':>9}"]
-        for row in self.trials():
+        lines = [f"{'seed':>6} {'score':>7} {'uptime [s]':>10} {'swing-ups':>9} {'recovery [s]':>12}"]
+        for row, recovery in zip(self.trials(), self.recovery):
             seed = "-" if row["seed"] is None else str(row["seed"])
             flag = "  non-finite state" if row["nonfinite_time"] is not None else ""
             flag += "  safety abort" if "abort_time" in row else ""
-            lines.append(f"{seed:>6} {row['score']:7.4f} {row['uptime']:10.3f} {row['n_swingups']:9d}{flag}")
+            rec = recovery_summary([recovery])["recovery_mean"]
+            lines.append(
+                f"{seed:>6} {row['score']:7.4f} {row['uptime']:10.3f} {row['n_swingups']:9d} {rec:12.3f}{flag}"
+            )
         lines.append(f"{'mean':>6} {self.mean_score:7.4f}  (std {self.std_score:.4f}, {self.n_trials} trials)")
+        lines.append(describe_recovery(self.recovery))
         return "\n".join(lines)
+
+
+def _recovery(rollout: Rollout) -> list[TrialRecovery]:
+    """:func:`~areapo_torchrl.evaluation.recovery.trial_recovery` of every trial of ``rollout``: each ends at its
+    safety abort, else after its last sample."""
+    up = rollout.up.cpu().numpy()
+    last = float(np.nextafter(rollout.t[-1], np.inf))  # the control windows' ends are exclusive
+    ends = [last if math.isnan(a) else float(a) for a in rollout.abort_time]
+    return [trial_recovery(rollout.t, up[:, i], rollout.reset_intervals[i], ends[i]) for i in range(up.shape[1])]
 
 
 def _json_float(x: float) -> float | None:
@@ -209,6 +237,7 @@ def evaluate_trials(
         abort_time=rollout.abort_time,
         schedule=schedule.to("cpu"),
         reset_intervals=rollout.reset_intervals,
+        recovery=_recovery(rollout),
         trajectories=rollout.trajectories,
         wall_time=rollout.wall_time,
         controller=name,
