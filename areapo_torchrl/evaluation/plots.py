@@ -22,7 +22,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import EngFormatter, MaxNLocator
 
 from areapo_torchrl.evaluation.evaluation_log import read_evaluation_log
-from areapo_torchrl.evaluation.recovery import TrialRecovery, recovery_summary
+from areapo_torchrl.evaluation.recovery import TrialRecovery, pooled_recovery, recovery_summary
 
 __all__ = ["CurveSource", "plot_learning_curve", "plot_recovery", "plot_scores", "plot_timeseries", "reset_windows"]
 
@@ -134,10 +134,8 @@ def plot_recovery(
     if not (math.isfinite(bin_width) and bin_width > 0):
         raise ValueError(f"bin_width must be a finite number of seconds > 0, got {bin_width!r}")
     summary = recovery_summary(recovery)
-    times = np.concatenate([np.asarray(r.recovery_times) for r in recovery]) if recovery else np.zeros(0)
-    times = times[~np.isnan(times)]
-    first = np.array([r.first_swingup_time for r in recovery], dtype=np.float64)
-    first = first[~np.isnan(first)]
+    times, _, first = pooled_recovery(recovery)
+    times, first = times[~np.isnan(times)], first[~np.isnan(first)]
     top = max([bin_width, *times.tolist(), *first.tolist()])
     bins = np.arange(0.0, top + 2 * bin_width, bin_width)
     figure, (ax,) = _new_figure(6.5, 3.5)

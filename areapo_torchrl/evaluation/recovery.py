@@ -21,7 +21,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["TrialRecovery", "control_windows", "describe_recovery", "recovery_summary", "trial_recovery"]
+__all__ = [
+    "TrialRecovery",
+    "control_windows",
+    "describe_recovery",
+    "pooled_recovery",
+    "recovery_summary",
+    "trial_recovery",
+]
 
 
 @dataclass(frozen=True)
@@ -81,15 +88,21 @@ def trial_recovery(
     return TrialRecovery(first_swingup_time=first[0], recovery_times=rec, time_down_after_recovery=down)
 
 
+def pooled_recovery(trials: Sequence[TrialRecovery]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """All windows after a reset of all ``trials`` in one array each: recovery times [ΣW] and times down again [ΣW]
+    (NaN kept), and the first swing-up times [N]."""
+    rec = np.concatenate([np.zeros(0), *(np.asarray(r.recovery_times, dtype=np.float64) for r in trials)])
+    down = np.concatenate([np.zeros(0), *(np.asarray(r.time_down_after_recovery, dtype=np.float64) for r in trials)])
+    return rec, down, np.array([r.first_swingup_time for r in trials], dtype=np.float64)
+
+
 def recovery_summary(trials: Sequence[TrialRecovery]) -> dict[str, float | int]:
     """Over all windows after a reset of all ``trials``: ``n_windows``, ``n_not_recovered`` (not up again before the
     next reset), the mean, median, 25th and 90th percentiles of the recovery time over the recovered windows
     (``recovery_mean`` ...), ``down_after_recovery_mean`` (per window), and ``n_first_swingups`` /
     ``first_swingup_mean``: the trials up before their first reset and their mean time from rest (NaN where there is
     nothing to average)."""
-    rec = np.concatenate([np.asarray(r.recovery_times) for r in trials]) if trials else np.zeros(0)
-    down = np.concatenate([np.asarray(r.time_down_after_recovery) for r in trials]) if trials else np.zeros(0)
-    first = np.array([r.first_swingup_time for r in trials], dtype=np.float64)
+    rec, down, first = pooled_recovery(trials)
     done = rec[~np.isnan(rec)]
 
     def stat(values: np.ndarray, fn, *args) -> float:
