@@ -38,9 +38,9 @@ import math
 import os
 import random
 import tempfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 import torch
@@ -92,6 +92,8 @@ __all__ = [
     "RENAMED_CONFIG_KEYS",
     "CheckpointError",
     "atomic_torch_save",
+    "atomic_write",
+    "atomic_write_text",
     "bundle_torque_limits",
     "capture_global_rng_state",
     "export_policy",
@@ -326,8 +328,8 @@ def _python_state_to_plain(state: tuple) -> list:
 
 
 # --------------------------------------------------------------------------------------------- save / load
-def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
-    """``torch.save`` to a temp file in the target directory, fsync, then ``os.replace`` onto ``path``.
+def atomic_write(path: str | os.PathLike, write: Callable[[BinaryIO], Any]) -> Path:
+    """``write(file)`` to a temp file in the target directory, fsync, then ``os.replace`` onto ``path``.
 
     The file gets the permissions of a plain ``open(path, "w")`` (0666 less the umask), not ``mkstemp``'s 0600.
     """
@@ -337,7 +339,7 @@ def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
     try:
         os.chmod(tmp_name, 0o666 & ~_current_umask())
         with os.fdopen(fd, "wb") as f:
-            torch.save(obj, f)
+            write(f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp_name, path)
@@ -346,6 +348,16 @@ def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
         raise
     _fsync_directory(path.parent)
     return path
+
+
+def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
+    """``torch.save`` of ``obj`` to ``path``, atomically (:func:`atomic_write`)."""
+    return atomic_write(path, lambda f: torch.save(obj, f))
+
+
+def atomic_write_text(text: str, path: str | os.PathLike) -> Path:
+    """``text`` (UTF-8) to ``path``, atomically (:func:`atomic_write`): a crash mid-write keeps the old file."""
+    return atomic_write(path, lambda f: f.write(text.encode("utf-8")))
 
 
 def _current_umask() -> int:

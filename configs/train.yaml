@@ -45,8 +45,8 @@ eval:
 checkpoint:
   dir: checkpoints             # under the run dir: last.pt (periodic and final), best.pt (best evaluation)
   interval_frames: 2_000_000   # write last.pt every N frames (0: only at the end)
-  keep: false                  # also keep each periodic one as kept/<frames>.pt (to choose among them later,
-                               #   e.g. recipes/seed_study.py checkpoint=kept/<frames>.pt)
+  keep: false                  # also keep each periodic one as kept/<frames>.pt (to choose among them later:
+                               #   recipes/select_checkpoint.py; true in the hardware and one-run presets)
 
 progress_bar: true     # tqdm bar with frames, frames/s and the last evaluation score
 

@@ -231,10 +231,13 @@ HARDWARE_EXPERIMENT_SCHEDULES = {
 
 @pytest.mark.parametrize("robot", ["acrobot", "pendubot"])
 def test_the_one_command_hardware_experiment_is_the_three_presets_with_the_hardware_evaluation(robot):
+    """The preset is the robot, env and algo presets with the hardware evaluation, its schedules, and kept
+    checkpoints (which recipes/select_checkpoint.py chooses among)."""
     preset = OmegaConf.to_container(compose_config([f"+experiment={robot}_hardware"]), resolve=True)
     spelled = OmegaConf.to_container(
         compose_config(
-            [f"robot={robot}", "env=hardware2025", "algo=hardware2025", "eval.protocol=hardware_2025"]
+            [f"robot={robot}", "env=hardware2025", "algo=hardware2025", "eval.protocol=hardware_2025",
+             "checkpoint.keep=true"]
             + HARDWARE_EXPERIMENT_SCHEDULES[robot]
         ),
         resolve=True,

@@ -173,6 +173,7 @@ def test_one_run_presets_end_where_the_shipped_chain_did(preset, robot, final):
     cfg = compose_config([f"+experiment={preset}"])
     assert (cfg.robot.name, cfg.env.encoding, cfg.algo.total_frames) == (robot, "trig", 40_000_000)
     assert cfg.algo.target_kl == 0.02  # seed 0 of each collapsed without the KL early stop
+    assert cfg.checkpoint.keep is True  # kept/<frames>.pt, for recipes/select_checkpoint.py
     schedules = RunSchedules.from_config(cfg)
     start, end = schedules.values(0), schedules.values(cfg.algo.total_frames - 8192)
     assert (start["algo.tau"], start["algo.lr"], start["env.p_trunc"]) == (1.5, 5e-4, 0.005)

@@ -49,6 +49,7 @@ __all__ = [
     "SeedScores",
     "SeedStudy",
     "aggregate_runs",
+    "check_duration",
     "check_seed_sets",
     "evaluation_lineage",
     "expand_run_dirs",
@@ -56,6 +57,7 @@ __all__ = [
     "markdown_table",
     "mean_std",
     "run_summary",
+    "score_on_seeds",
     "seed_study",
 ]
 
@@ -134,6 +136,31 @@ class SeedScores:
             "std": self.std,
             "n_nonfinite": self.n_nonfinite,
         }
+
+
+def check_duration(duration: float | None, protocol: str) -> float:
+    """``duration`` in seconds as a float (None: ``protocol``'s trial length); ValueError unless a finite number > 0."""
+    if duration is None:
+        return float(get_protocol(protocol).t_final)
+    is_number = isinstance(duration, numbers.Real) and not isinstance(duration, bool)
+    if not (is_number and math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be a number of seconds > 0 (or None: the protocol's), got {duration!r}")
+    return float(duration)
+
+
+def score_on_seeds(
+    policy: Mapping[str, Any],
+    robot: str,
+    seeds: Sequence[int],
+    protocol: str,
+    duration: float,
+    device: str | None = None,
+    progress: bool = False,
+) -> SeedScores:
+    """The RealAI scores of a policy bundle on ``seeds`` (official schedules), one batched evaluation."""
+    result = evaluate(policy, robot, seeds, protocol=protocol, duration=duration, device=device, progress=progress)
+    n_nonfinite = int(np.count_nonzero(~np.isnan(result.nonfinite_time)))
+    return SeedScores(tuple(seeds), tuple(float(s) for s in result.score), n_nonfinite)
 
 
 @dataclass(frozen=True)
@@ -481,12 +508,7 @@ def seed_study(
     protocol_name = get_protocol(protocol).name
     selection, held_out = check_seed_sets(selection_seeds, held_out_seeds)
     threshold = _check_threshold(threshold)
-    if duration is None:
-        duration = get_protocol(protocol_name).t_final
-    is_number = isinstance(duration, numbers.Real) and not isinstance(duration, bool)
-    if not (is_number and math.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration must be a number of seconds > 0 (or None: the protocol's), got {duration!r}")
-    duration = float(duration)
+    duration = check_duration(duration, protocol_name)
     if not isinstance(checkpoint, str) or not checkpoint.endswith(".pt") or Path(checkpoint).is_absolute():
         raise ValueError(f"checkpoint must be a *.pt path under <run dir>/checkpoints/ (best.pt), got {checkpoint!r}")
     paths = expand_run_dirs(run_dirs)
@@ -498,12 +520,7 @@ def seed_study(
     for label, (path, state, curve) in zip(labels, loaded):
         scores = {}
         for name, seeds in (("selection", selection), ("held_out", held_out)):
-            result = evaluate(
-                state["policy"], robot, seeds, protocol=protocol_name, duration=duration, device=device,
-                progress=progress,
-            )
-            n_nonfinite = int(np.count_nonzero(~np.isnan(result.nonfinite_time)))
-            scores[name] = SeedScores(seeds, tuple(float(s) for s in result.score), n_nonfinite)
+            scores[name] = score_on_seeds(state["policy"], robot, seeds, protocol_name, duration, device, progress)
         config = state["config"]
         eval_cfg = config.get("eval", {})
         wall_time = state.get("wall_time_s")

@@ -25,4 +25,6 @@ env:
     kind: steps
     values: [0.005, 0.01]
     at: [28_000_000]                               # chain: 42M
+checkpoint:
+  keep: true                          # kept/<frames>.pt every 2M frames: recipes/select_checkpoint.py chooses among them
 run_name: acrobot_one_run_seed${seed}

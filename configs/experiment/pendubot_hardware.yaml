@@ -29,4 +29,6 @@ env:
       at: [48_000_000]
 eval:
   protocol: hardware_2025
+checkpoint:
+  keep: true                          # kept/<frames>.pt every 2M frames: recipes/select_checkpoint.py chooses among them
 run_name: pendubot_hardware_seed${seed}

@@ -35,4 +35,6 @@ env:
       kind: steps
       values: [1.0e-3, 1.0e-4]
       at: [18_000_000]                             # chain: 24M
+checkpoint:
+  keep: true                          # kept/<frames>.pt every 2M frames: recipes/select_checkpoint.py chooses among them
 run_name: pendubot_one_run_seed${seed}
