@@ -122,6 +122,12 @@ def test_recipe_scores_every_kept_checkpoint_chooses_the_best_and_reports_it_hel
     out = capsys.readouterr().out
     assert "chosen: " in out and "held out (seeds 10, measured after the choice)" in out
     assert output.with_suffix(".md").read_text().count("**") == 2 and output.with_suffix(".png").stat().st_size > 0
+    # the same command again: every score, the held-out one too, is reused
+    evaluations.clear()
+    assert run_hydra_recipe("select_checkpoint", _overrides(tiny_run, output)) == 0
+    assert evaluations == [] and json.loads(output.read_text())["held_out"] == result["held_out"]
+    assert run_hydra_recipe("select_checkpoint", _overrides(tiny_run, output, "held_out_seeds=[11]")) == 0
+    assert evaluations == [(11,)]
 
 
 def test_a_second_selection_scores_only_new_or_changed_checkpoints(tiny_run, tmp_path, evaluations, capsys):

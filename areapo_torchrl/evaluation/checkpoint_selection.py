@@ -248,11 +248,31 @@ def _reusable(
     if not previous or any(previous.get(key) != value for key, value in settings.items()):
         return {}
     return {
-        (row["path"], int(row["size"]), int(row["mtime_ns"])): SeedScores(
-            tuple(row["seeds"]), tuple(float(s) for s in row["scores"]), int(row["n_nonfinite"])
-        )
+        (row["path"], int(row["size"]), int(row["mtime_ns"])): _seed_scores(row)
         for row in previous.get("checkpoints", ())
     }
+
+
+def _seed_scores(entry: Mapping[str, Any]) -> SeedScores:
+    """A :meth:`SeedScores.to_dict` read back."""
+    return SeedScores(tuple(entry["seeds"]), tuple(float(s) for s in entry["scores"]), int(entry["n_nonfinite"]))
+
+
+def _reusable_held_out(
+    previous: Mapping[str, Any] | None,
+    settings: Mapping[str, Any],
+    chosen: CheckpointScores,
+    held_out: tuple[int, ...],
+) -> SeedScores | None:
+    """The held-out scores of ``previous`` when it chose the same, unchanged checkpoint under the same settings and
+    scored it on the same held-out seeds; else None."""
+    if not _reusable(previous, settings) or not previous.get("held_out"):
+        return None
+    same = previous["chosen"]
+    identity = (str(chosen.checkpoint.path), chosen.checkpoint.size, chosen.checkpoint.mtime_ns)
+    if (same["path"], int(same["size"]), int(same["mtime_ns"])) != identity:
+        return None
+    return _seed_scores(previous["held_out"]) if tuple(previous["held_out"]["seeds"]) == held_out else None
 
 
 def select_checkpoint(
@@ -300,6 +320,7 @@ def select_checkpoint(
     training_curve, training_seeds = _training_curve(run_dir, first["config"], protocol)
     settings = {"robot": robot, "protocol": protocol, "duration": duration, "selection_seeds": list(selection)}
     reusable = _reusable(previous, settings)
+    loaded = {candidates[0].path: first}
 
     rows: list[CheckpointScores] = []
 
@@ -314,8 +335,8 @@ def select_checkpoint(
         scores = reusable.get((str(candidate.path), candidate.size, candidate.mtime_ns))
         reused = scores is not None
         if not reused:
-            policy = _load_policy_checkpoint(candidate.path, robot)["policy"]
-            scores = score_on_seeds(policy, robot, selection, protocol, duration, device)
+            state = loaded.pop(candidate.path, None) or _load_policy_checkpoint(candidate.path, robot)
+            scores = score_on_seeds(state["policy"], robot, selection, protocol, duration, device)
         rows.append(CheckpointScores(candidate, scores))
         if not reused and on_scored is not None:
             on_scored(selection_so_far())
@@ -330,8 +351,11 @@ def select_checkpoint(
         bar.close()
     held = None
     if score_held_out:
-        policy = _load_policy_checkpoint(rows[choose(rows)].checkpoint.path, robot)["policy"]
-        held = score_on_seeds(policy, robot, held_out, protocol, duration, device)
+        chosen = rows[choose(rows)]
+        held = _reusable_held_out(previous, settings, chosen, held_out)
+        if held is None:
+            policy = _load_policy_checkpoint(chosen.checkpoint.path, robot)["policy"]
+            held = score_on_seeds(policy, robot, held_out, protocol, duration, device)
     return selection_so_far(held)
 
 
