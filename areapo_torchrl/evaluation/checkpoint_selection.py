@@ -38,6 +38,7 @@ from areapo_torchrl.evaluation.seed_study import (
     check_seed_sets,
     evaluation_lineage,
     score_on_seeds,
+    seed_range,
 )
 from areapo_torchrl.robots import check_robot
 
@@ -63,6 +64,11 @@ class KeptCheckpoint:
     path: Path
     size: int
     mtime_ns: int
+
+    @property
+    def identity(self) -> tuple[str, int, int]:
+        """``(path, size, mtime_ns)``: a score is reused only for the same, unchanged file."""
+        return str(self.path), self.size, self.mtime_ns
 
     @classmethod
     def of(cls, path: Path, frames: int) -> KeptCheckpoint:
@@ -187,18 +193,18 @@ class CheckpointSelection:
         row = self.chosen_row
         text = (
             f"chosen: {row.checkpoint.path} ({row.frames / 1e6:.2f}M frames), {self.protocol} seeds "
-            f"{_seed_text(self.selection_seeds)} {row.scores.mean:.4f} ± {row.scores.std:.4f}"
+            f"{seed_range(self.selection_seeds)} {row.scores.mean:.4f} ± {row.scores.std:.4f}"
         )
         if self.held_out is not None:
             text += (
-                f"; held out (seeds {_seed_text(self.held_out_seeds)}, measured after the choice) "
+                f"; held out (seeds {seed_range(self.held_out_seeds)}, measured after the choice) "
                 f"{self.held_out.mean:.4f} ± {self.held_out.std:.4f}"
             )
         return text
 
     def markdown(self) -> str:
         """A markdown table, one row per checkpoint (the chosen one in bold)."""
-        seeds = _seed_text(self.selection_seeds)
+        seeds = seed_range(self.selection_seeds)
         lines = [
             f"{self.robot}, {self.protocol} ({self.duration:g} s trials, official schedules), run {self.run_dir}: "
             f"mean ± std over seeds {seeds} (ddof 0); the chosen checkpoint in bold.",
@@ -212,7 +218,7 @@ class CheckpointSelection:
                 score = f"**{score}**"
             lines.append(f"| {row.frames / 1e6:.2f}M | {score} | {row.scores.n_nonfinite} |")
         if self.held_out is not None:
-            lines += ["", f"Held out, seeds {_seed_text(self.held_out_seeds)} (the chosen checkpoint, scored after the "
+            lines += ["", f"Held out, seeds {seed_range(self.held_out_seeds)} (the chosen checkpoint, scored after the "
                       f"choice): {self.held_out.mean:.3f} ± {self.held_out.std:.3f}."]
         return "\n".join(lines) + "\n"
 
@@ -220,24 +226,17 @@ class CheckpointSelection:
         """Score vs frames on the selection seeds, beside the run's training-time evaluations, with the chosen
         checkpoint's score as a dashed line (:func:`~.plots.plot_learning_curve`)."""
         curves: dict[str, list[dict[str, float]]] = {
-            f"seeds {_seed_text(self.selection_seeds)}": [
+            f"seeds {seed_range(self.selection_seeds)}": [
                 {"frames": float(row.frames), "score": row.scores.mean} for row in self.rows
             ]
         }
         if self.training_curve:
-            curves[f"training-time evaluations, seeds {_seed_text(self.training_seeds)}"] = self.training_curve
+            curves[f"training-time evaluations, seeds {seed_range(self.training_seeds)}"] = self.training_curve
         row = self.chosen_row
         title = f"{self.robot}, {self.protocol}: kept checkpoints of {Path(self.run_dir).name}"
         return plot_learning_curve(
             curves, path, title=title, reference_lines={f"chosen, {row.frames / 1e6:.2f}M": row.scores.mean}
         )
-
-
-def _seed_text(seeds: Sequence[int]) -> str:
-    seeds = list(seeds)
-    if seeds == list(range(seeds[0], seeds[0] + len(seeds))) and len(seeds) > 2:
-        return f"{seeds[0]}–{seeds[-1]}"
-    return ", ".join(str(s) for s in seeds)
 
 
 def _reusable(
@@ -248,9 +247,13 @@ def _reusable(
     if not previous or any(previous.get(key) != value for key, value in settings.items()):
         return {}
     return {
-        (row["path"], int(row["size"]), int(row["mtime_ns"])): _seed_scores(row)
-        for row in previous.get("checkpoints", ())
+        _recorded_identity(row): _seed_scores(row) for row in previous.get("checkpoints", ())
     }
+
+
+def _recorded_identity(entry: Mapping[str, Any]) -> tuple[str, int, int]:
+    """:attr:`KeptCheckpoint.identity` of a :meth:`CheckpointScores.to_dict` read back."""
+    return entry["path"], int(entry["size"]), int(entry["mtime_ns"])
 
 
 def _seed_scores(entry: Mapping[str, Any]) -> SeedScores:
@@ -268,9 +271,7 @@ def _reusable_held_out(
     scored it on the same held-out seeds; else None."""
     if not _reusable(previous, settings) or not previous.get("held_out"):
         return None
-    same = previous["chosen"]
-    identity = (str(chosen.checkpoint.path), chosen.checkpoint.size, chosen.checkpoint.mtime_ns)
-    if (same["path"], int(same["size"]), int(same["mtime_ns"])) != identity:
+    if _recorded_identity(previous["chosen"]) != chosen.checkpoint.identity:
         return None
     return _seed_scores(previous["held_out"]) if tuple(previous["held_out"]["seeds"]) == held_out else None
 
@@ -332,7 +333,7 @@ def select_checkpoint(
 
     bar = _progress_bar(len(candidates)) if progress else None
     for candidate in candidates:
-        scores = reusable.get((str(candidate.path), candidate.size, candidate.mtime_ns))
+        scores = reusable.get(candidate.identity)
         reused = scores is not None
         if not reused:
             state = loaded.pop(candidate.path, None) or _load_policy_checkpoint(candidate.path, robot)

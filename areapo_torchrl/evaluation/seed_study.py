@@ -58,6 +58,7 @@ __all__ = [
     "mean_std",
     "run_summary",
     "score_on_seeds",
+    "seed_range",
     "seed_study",
 ]
 
@@ -253,7 +254,7 @@ def aggregate_runs(summaries: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     }
 
 
-def _seed_range(seeds: Sequence[int]) -> str:
+def seed_range(seeds: Sequence[int]) -> str:
     """``10–19`` for consecutive seeds, else ``0, 3, 5``."""
     seeds = list(seeds)
     if len(seeds) > 1 and seeds == list(range(seeds[0], seeds[0] + len(seeds))):
@@ -298,8 +299,8 @@ def markdown_table(
     header = [
         "run",
         "training seed",
-        f"held out (seeds {_seed_range(held_out_seeds)})",
-        f"selection (seeds {_seed_range(selection_seeds)})",
+        f"held out (seeds {seed_range(held_out_seeds)})",
+        f"selection (seeds {seed_range(selection_seeds)})",
         f"frames to {level}",
         f"time to {level}",
         "frames to final",
