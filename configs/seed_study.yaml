@@ -10,7 +10,10 @@ defaults:
 
 runs: ???                      # run dirs of recipes/train.py, one per training seed; a glob pattern expands (sorted)
 checkpoint: best.pt            # each run's final policy, under <run dir>/checkpoints/: best.pt (the run chose it on its
-                               #   own training-time evaluations, eval.seeds) | last.pt | kept/<name>.pt
+                               #   own training-time evaluations, eval.seeds) | last.pt | kept/<name>.pt | selected:
+                               #   the kept checkpoint recipes/select_checkpoint.py chose on the selection seeds
+                               #   (<run dir>/checkpoint_selection_<protocol>.json, same protocol and duration)
+reuse: true                    # checkpoint=selected: take the scores the selection recorded where the seeds are the same
 protocol: sim_2025             # sim_2025 | hardware_2025; the runs must have been evaluated under it during training
 selection_seeds: 10            # seeds choices may be made on: a list, or a count n for seeds 0..n-1
 held_out_seeds: [10, 11, 12, 13, 14, 15, 16, 17, 18, 19]   # reported, never chosen on: disjoint from selection_seeds

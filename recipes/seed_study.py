@@ -2,6 +2,8 @@
 runs to a threshold, and write JSON, a markdown table for the README and all learning curves on one plot.
 
     python recipes/seed_study.py robot=acrobot 'runs=[/work/runs/acrobot_one_run_seed*]' output=study/acrobot.json
+    python recipes/seed_study.py robot=pendubot 'runs=[/work/runs/pendubot_one_run_seed*]' checkpoint=selected \\
+        output=study/pendubot.json       # each run's checkpoint chosen by recipes/select_checkpoint.py
     python recipes/seed_study.py robot=acrobot protocol=hardware_2025 'runs=[RUN_A,RUN_B]' threshold=0.57 \\
         selection_seeds=3 'held_out_seeds=[10,11,12]' output=/tmp/study/hw_acrobot.json
 
@@ -60,6 +62,7 @@ def run(cfg: DictConfig) -> int:
             duration=None if cfg.duration is None else cfg.duration,
             device=cfg.device,
             progress=bool(cfg.progress),
+            reuse=bool(cfg.reuse),
             report=print,
         )
     except (ValueError, TypeError) as error:  # CheckpointError is a ValueError

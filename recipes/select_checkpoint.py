@@ -22,7 +22,13 @@ import torch
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from areapo_torchrl.checkpoint import atomic_write_text, load_checkpoint
-from areapo_torchrl.evaluation.checkpoint_selection import CheckpointSelection, kept_checkpoints, select_checkpoint
+from areapo_torchrl.evaluation.checkpoint_selection import (
+    CheckpointSelection,
+    kept_checkpoints,
+    read_selection,
+    select_checkpoint,
+    selection_path,
+)
 from areapo_torchrl.evaluation.recipe_cli import EXIT_BAD_INPUT, EXIT_NONFINITE, EXIT_OK, exit_with, fail
 
 
@@ -46,12 +52,9 @@ def _previous(output: Path) -> dict | None:
     if not output.is_file():
         return None
     try:
-        previous = json.loads(output.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise ValueError(f"output {output} is not JSON ({error}); move it away or pass reuse=false") from None
-    if not isinstance(previous, dict) or "checkpoints" not in previous:
-        raise ValueError(f"output {output} exists but is not a checkpoint selection; move it away or pass reuse=false")
-    return previous
+        return read_selection(output)
+    except ValueError as error:
+        raise ValueError(f"output {error}; move it away or pass reuse=false") from None
 
 
 def _write(selection: CheckpointSelection, output: Path, cfg: DictConfig) -> None:
@@ -69,7 +72,7 @@ def run(cfg: DictConfig) -> int:
         torch.set_num_threads(int(cfg.threads))
     try:
         protocol = _protocol(cfg)
-        output = Path(cfg.output) if cfg.output is not None else Path(cfg.run) / f"checkpoint_selection_{protocol}.json"
+        output = Path(cfg.output) if cfg.output is not None else selection_path(cfg.run, protocol)
         previous = _previous(output) if cfg.reuse else None
         selection = select_checkpoint(
             cfg.run,

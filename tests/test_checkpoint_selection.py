@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
 from pathlib import Path
 
 import pytest
@@ -16,14 +17,14 @@ from test_train import compose_config
 
 from areapo_torchrl.checkpoint import load_checkpoint
 from areapo_torchrl.evaluation import evaluate
-from areapo_torchrl.evaluation import seed_study as study_module
+from areapo_torchrl.evaluation import seed_scores as scores_module
 from areapo_torchrl.evaluation.checkpoint_selection import (
     CheckpointScores,
     KeptCheckpoint,
     choose,
     kept_checkpoints,
 )
-from areapo_torchrl.evaluation.seed_study import SeedScores
+from areapo_torchrl.evaluation.seed_scores import SeedScores
 from areapo_torchrl.training.loop import train
 
 
@@ -84,7 +85,7 @@ def _spy(monkeypatch, calls: list, interrupt_at: int | None = None) -> list:
             raise KeyboardInterrupt
         return evaluate(policy, robot, seeds, **options)
 
-    monkeypatch.setattr(study_module, "evaluate", spy)
+    monkeypatch.setattr(scores_module, "evaluate", spy)
     return calls
 
 
@@ -191,3 +192,60 @@ def test_a_run_without_kept_checkpoints_or_a_foreign_output_is_refused(tiny_run,
     assert "is not JSON" in capsys.readouterr().err and foreign.read_text() == "not json"
     assert run_hydra_recipe("select_checkpoint", [f"output={foreign}"]) == 2
     assert "run is required" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------------------------- into the seed study
+def _study(run: Path, output: Path, *more: str) -> list[str]:
+    return ["robot=pendubot", f"runs=[{run}]", "checkpoint=selected", "selection_seeds=[0,1]", "held_out_seeds=[10]",
+            "duration=1.0", "threshold=0.0", f"output={output}", "progress=false", *more]
+
+
+def test_the_seed_study_scores_each_runs_selected_checkpoint(tiny_run, tmp_path, evaluations, capsys):
+    run = tmp_path / "tiny"
+    shutil.copytree(tiny_run, run)  # the selection is written into the run dir, as by default
+    output = tmp_path / "study.json"
+    assert run_hydra_recipe("seed_study", _study(run, output)) == 2
+    assert re.search(r"no checkpoint selection checkpoint_selection_sim_2025.json; choose it with: python "
+                     r"recipes/select_checkpoint.py run=.*tiny protocol=sim_2025", capsys.readouterr().err)
+    selection_overrides = [o for o in _overrides(run, tmp_path) if not o.startswith("output=")]
+    assert run_hydra_recipe("select_checkpoint", selection_overrides) == 0
+    selection = json.loads((run / "checkpoint_selection_sim_2025.json").read_text())
+    evaluations.clear()
+
+    # the study takes the chosen checkpoint and, on the same seeds, the scores the selection recorded
+    assert run_hydra_recipe("seed_study", _study(run, output)) == 0
+    assert evaluations == []
+    study = json.loads(output.read_text())
+    (row,) = study["runs"]
+    chosen = selection["chosen"]
+    assert row["checkpoint"] == chosen["path"] and row["final"]["frames"] == chosen["frames"]
+    assert row["selection_file"] == str(run / "checkpoint_selection_sim_2025.json")
+    assert row["selection"]["scores"] == chosen["scores"] and row["held_out"] == selection["held_out"]
+    assert f"tiny (seed 0, kept/{chosen['frames']}.pt at" in capsys.readouterr().out
+    caption = output.with_suffix(".md").read_text()
+    assert "checkpoint selected (each run's kept checkpoint chosen on seeds 0–1" in caption
+    # other held-out seeds are scored; reuse=false scores both sets again, to the same numbers
+    assert run_hydra_recipe("seed_study", _study(run, output, "held_out_seeds=[11]")) == 0
+    assert evaluations == [(11,)]
+    evaluations.clear()
+    assert run_hydra_recipe("seed_study", _study(run, output, "reuse=false")) == 0
+    assert evaluations == [(0, 1), (10,)]
+    rescored = json.loads(output.read_text())["runs"][0]
+    assert rescored["selection"] == row["selection"] and rescored["held_out"] == row["held_out"]
+    evaluations.clear()
+
+    # a choice made on a held-out seed, under another duration, or of a checkpoint written since is refused
+    refused = [
+        (["selection_seeds=[0]", "held_out_seeds=[1]"], r"chose on seeds \[0, 1\], which include the held-out seeds "
+                                                         r"\[1\]"),
+        (["duration=2.0"], r"was made with duration=1.0, not 2.0"),
+    ]
+    for more, message in refused:
+        assert run_hydra_recipe("seed_study", _study(run, output, *more)) == 2
+        assert re.search(message, capsys.readouterr().err)
+    chosen_file = Path(chosen["path"])
+    stat = chosen_file.stat()
+    os.utime(chosen_file, ns=(stat.st_atime_ns, stat.st_mtime_ns + 1_000_000))
+    assert run_hydra_recipe("seed_study", _study(run, output)) == 2
+    assert "which was written again since" in capsys.readouterr().err
+    assert evaluations == []

@@ -14,7 +14,7 @@ from test_train import TINY, compose_config
 
 from areapo_torchrl.checkpoint import load_checkpoint
 from areapo_torchrl.evaluation import evaluate
-from areapo_torchrl.evaluation import seed_study as study_module
+from areapo_torchrl.evaluation import seed_scores as scores_module
 from areapo_torchrl.evaluation.evaluation_log import read_evaluation_log
 from areapo_torchrl.evaluation.seed_study import (
     RunResult,
@@ -152,7 +152,7 @@ def test_recipe_end_to_end_on_two_tiny_runs(tiny_runs, tmp_path, capsys, monkeyp
         calls.append((policy["robot"], tuple(seeds), options["protocol"], options["duration"]))
         return evaluate(policy, robot, seeds, **options)
 
-    monkeypatch.setattr(study_module, "evaluate", spy)
+    monkeypatch.setattr(scores_module, "evaluate", spy)
     output = tmp_path / "study" / "pendubot.json"
     assert _run_recipe(_study_overrides(tiny_runs, output)) == 0
     # one batched evaluation per run and seed set
@@ -201,7 +201,7 @@ def test_recipe_end_to_end_on_two_tiny_runs(tiny_runs, tmp_path, capsys, monkeyp
     ],
 )
 def test_bad_input_exits_2_before_anything_is_evaluated(tiny_runs, tmp_path, capsys, monkeypatch, change, message):
-    monkeypatch.setattr(study_module, "evaluate", lambda *a, **k: pytest.fail("evaluated despite bad input"))
+    monkeypatch.setattr(scores_module, "evaluate", lambda *a, **k: pytest.fail("evaluated despite bad input"))
     (tmp_path / "empty").mkdir()
     overrides = dict(item.split("=", 1) for item in _study_overrides(tiny_runs, tmp_path / "out.json"))
     overrides.update({key: value.format(root=tiny_runs, empty=tmp_path / "empty") for key, value in change.items()})

@@ -15,10 +15,15 @@ Scoring a checkpoint takes minutes, so results are reused: ``previous`` (the JSO
 same output file) gives the scores of every checkpoint whose file (size and modification time), protocol, seeds and
 duration are the same, and only the new checkpoints of a run that went on are scored. Every std is the population
 std (ddof 0), as in ``EvaluationResult.std_score``.
+
+The selection's JSON (by default ``<run dir>/checkpoint_selection_<protocol>.json``, :func:`selection_path`) is read
+back by :func:`selected_checkpoint`, which the seed study uses (``checkpoint="selected"``) to score each run's chosen
+checkpoint.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from collections.abc import Callable, Mapping, Sequence
@@ -27,33 +32,43 @@ from pathlib import Path
 from typing import Any
 
 from areapo_torchrl.checkpoint import load_checkpoint
-from areapo_torchrl.evaluation.evaluation_log import EVALUATIONS_CSV, read_evaluation_log
+from areapo_torchrl.evaluation.evaluation_log import (
+    CURVE_COLUMNS,
+    EVALUATIONS_CSV,
+    evaluation_lineage,
+    read_evaluation_log,
+)
 from areapo_torchrl.evaluation.plots import plot_learning_curve
 from areapo_torchrl.evaluation.protocol import get_protocol
 from areapo_torchrl.evaluation.schedule import check_seeds
-from areapo_torchrl.evaluation.seed_study import (
-    LOG_COLUMNS,
+from areapo_torchrl.evaluation.seed_scores import (
     SeedScores,
     check_duration,
     check_seed_sets,
-    evaluation_lineage,
     score_on_seeds,
     seed_range,
 )
 from areapo_torchrl.robots import check_robot
 
 __all__ = [
+    "SELECTION_JSON",
     "CheckpointScores",
     "CheckpointSelection",
     "KeptCheckpoint",
+    "SelectedCheckpoint",
     "choose",
     "kept_checkpoints",
+    "read_selection",
     "select_checkpoint",
+    "selected_checkpoint",
+    "selection_path",
 ]
 
 #: where ``recipes/train.py`` keeps a checkpoint per interval with ``checkpoint.keep=true``
 KEPT_DIR = Path("checkpoints") / "kept"
 _KEPT_NAME = re.compile(r"(\d+)\.pt")
+#: the selection's JSON in the run dir, as ``recipes/select_checkpoint.py`` writes it by default
+SELECTION_JSON = "checkpoint_selection_{protocol}.json"
 
 
 @dataclass(frozen=True)
@@ -370,7 +385,7 @@ def _training_curve(
     if eval_cfg.get("kind") != "realai" or eval_cfg.get("protocol") != protocol or not log.is_file():
         return [], ()
     seeds = eval_cfg.get("seeds", ())
-    return evaluation_lineage(read_evaluation_log(log, required=LOG_COLUMNS)), check_seeds(seeds)
+    return evaluation_lineage(read_evaluation_log(log, required=CURVE_COLUMNS)), check_seeds(seeds)
 
 
 def _load_policy_checkpoint(path: Path, robot: str | None) -> dict[str, Any]:
@@ -385,3 +400,72 @@ def _progress_bar(total: int):
     from tqdm.auto import tqdm
 
     return tqdm(total=total, unit="checkpoint", desc="scoring kept checkpoints")
+
+
+# ------------------------------------------------------------------------------------------------- reading it back
+def selection_path(run_dir: str | Path, protocol: str) -> Path:
+    """``<run_dir>/checkpoint_selection_<protocol>.json`` (:data:`SELECTION_JSON`), where the recipe writes by
+    default."""
+    return Path(run_dir) / SELECTION_JSON.format(protocol=protocol)
+
+
+def read_selection(path: str | Path) -> dict[str, Any]:
+    """A selection's JSON (:meth:`CheckpointSelection.to_dict`) read back; ValueError naming the file when it is not
+    JSON or not a checkpoint selection."""
+    path = Path(path)
+    try:
+        record = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise ValueError(f"{path} is not JSON ({error})") from None
+    if not isinstance(record, dict) or not {"checkpoints", "chosen"} <= record.keys():
+        raise ValueError(f"{path} is not a checkpoint selection (no 'checkpoints' and 'chosen')")
+    return record
+
+
+@dataclass(frozen=True)
+class SelectedCheckpoint:
+    """The checkpoint that a selection (its JSON, ``source``) chose: its path and frames, its scores on the selection
+    seeds it was chosen on, and its held-out scores (None when the selection did not measure them)."""
+
+    path: Path
+    frames: int
+    selection: SeedScores
+    held_out: SeedScores | None
+    source: Path
+
+
+def selected_checkpoint(
+    run_dir: str | Path, protocol: str, *, robot: str | None = None, duration: float | None = None
+) -> SelectedCheckpoint:
+    """The checkpoint that ``recipes/select_checkpoint.py`` chose for ``run_dir`` under ``protocol``, read from
+    :func:`selection_path`.
+
+    ValueError (naming the file and what to do) when there is no selection, when it is not one, when it was made for
+    another robot, protocol or trial ``duration`` (None: the protocol's), or when the chosen checkpoint is gone or was
+    written again since it was chosen (its size or modification time differ): the choice is then stale.
+    """
+    protocol = get_protocol(protocol).name
+    duration = check_duration(duration, protocol)
+    path = selection_path(run_dir, protocol)
+    rerun = f"choose it with: python recipes/select_checkpoint.py run={run_dir} protocol={protocol}"
+    if not path.is_file():
+        raise ValueError(f"run {run_dir}: no checkpoint selection {path.name}; {rerun}")
+    record = read_selection(path)
+    expected = {"robot": robot, "protocol": protocol, "duration": duration}
+    for key, value in expected.items():
+        if value is not None and record.get(key) != value:
+            raise ValueError(f"{path} was made with {key}={record.get(key)!r}, not {value!r}; {rerun}")
+    chosen = record["chosen"]
+    checkpoint = Path(chosen["path"])
+    if not checkpoint.is_file():
+        raise ValueError(f"{path} chose {checkpoint}, which is gone; {rerun}")
+    if KeptCheckpoint.of(checkpoint, int(chosen["frames"])).identity != _recorded_identity(chosen):
+        raise ValueError(f"{path} chose {checkpoint}, which was written again since (size or time differ); {rerun}")
+    held_out = record.get("held_out")
+    return SelectedCheckpoint(
+        path=checkpoint,
+        frames=int(chosen["frames"]),
+        selection=_seed_scores(chosen),
+        held_out=None if not held_out else _seed_scores(held_out),
+        source=path,
+    )

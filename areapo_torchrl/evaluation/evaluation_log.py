@@ -16,12 +16,21 @@ import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-__all__ = ["EVALUATIONS_CSV", "RUN_COLUMNS", "EvaluationLog", "read_evaluation_log"]
+__all__ = [
+    "CURVE_COLUMNS",
+    "EVALUATIONS_CSV",
+    "RUN_COLUMNS",
+    "EvaluationLog",
+    "evaluation_lineage",
+    "read_evaluation_log",
+]
 
 #: file name of the log inside a run dir
 EVALUATIONS_CSV = "evaluations.csv"
 #: the columns before the evaluator's metrics
 RUN_COLUMNS = ("frames", "iteration", "wall_time_s")
+#: the columns of a learning curve (a seed study's, a checkpoint selection's plot)
+CURVE_COLUMNS = ("frames", "wall_time_s", "score")
 
 
 class EvaluationLog:
@@ -97,3 +106,17 @@ def read_evaluation_log(
     if not rows:
         raise ValueError(f"{path} holds no evaluations (only a header)")
     return rows
+
+
+def evaluation_lineage(rows: Sequence[Mapping[str, float]]) -> list[dict[str, float]]:
+    """The rows (file order) that lead to the last one: a row drops every earlier row at the same or more frames.
+
+    A run resumed from a checkpoint before its last evaluation appends evaluations of frames it had passed already;
+    the earlier rows at those frames belong to the abandoned branch. The result has strictly increasing ``frames``.
+    """
+    lineage: list[dict[str, float]] = []
+    for row in rows:
+        while lineage and lineage[-1]["frames"] >= row["frames"]:
+            lineage.pop()
+        lineage.append(dict(row))
+    return lineage

@@ -2,8 +2,10 @@
 (docs/training.md#reliability-across-training-seeds).
 
 :func:`seed_study` takes one run dir per training seed (``recipes/train.py`` wrote them). For each run it reads
-``evaluations.csv`` (the training-time evaluations) and the chosen checkpoint (``checkpoints/best.pt`` by default,
-which the run chose on its own training-time evaluations). It then scores the checkpoint's deterministic policy on
+``evaluations.csv`` (the training-time evaluations) and the chosen checkpoint: ``checkpoints/best.pt`` by default,
+which the run chose on its own training-time evaluations, or (``checkpoint="selected"``) the kept checkpoint that
+``recipes/select_checkpoint.py`` chose on the selection seeds (:func:`.checkpoint_selection.selected_checkpoint`;
+its recorded scores are reused where the seeds match). It then scores the checkpoint's deterministic policy on
 the **selection seeds** (default 0–9) and on the **held-out seeds** (default 10–19), one batched evaluation per seed
 set. Everything is checked before the first evaluation runs. Held-out seeds must be disjoint from the selection seeds
 and from the seeds the runs chose their checkpoints on (their ``eval.seeds``).
@@ -26,7 +28,6 @@ Every std is the population std (ddof 0), as in the rest of the project (``Evalu
 from __future__ import annotations
 
 import glob
-import math
 import numbers
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -36,14 +37,27 @@ from typing import Any
 import numpy as np
 
 from areapo_torchrl.checkpoint import load_checkpoint
-from areapo_torchrl.evaluation.evaluation_log import EVALUATIONS_CSV, read_evaluation_log
-from areapo_torchrl.evaluation.evaluator import evaluate
+from areapo_torchrl.evaluation.checkpoint_selection import SelectedCheckpoint, selected_checkpoint
+from areapo_torchrl.evaluation.evaluation_log import (
+    CURVE_COLUMNS,
+    EVALUATIONS_CSV,
+    evaluation_lineage,
+    read_evaluation_log,
+)
 from areapo_torchrl.evaluation.plots import plot_learning_curve
 from areapo_torchrl.evaluation.protocol import get_protocol
-from areapo_torchrl.evaluation.schedule import check_seeds
+from areapo_torchrl.evaluation.seed_scores import (
+    STD_DDOF,
+    SeedScores,
+    check_duration,
+    check_seed_sets,
+    score_on_seeds,
+    seed_range,
+)
 from areapo_torchrl.robots import check_robot
 
 __all__ = [
+    "SELECTED",
     "STD_DDOF",
     "RunResult",
     "SeedScores",
@@ -62,27 +76,11 @@ __all__ = [
     "seed_study",
 ]
 
-#: ddof of every std of the study (the population std, as ``EvaluationResult.std_score``)
-STD_DDOF = 0
-#: the evaluation-log columns the study reads
-LOG_COLUMNS = ("frames", "wall_time_s", "score")
+#: ``checkpoint=`` value for each run's checkpoint chosen by ``recipes/select_checkpoint.py``
+SELECTED = "selected"
 
 
 # ------------------------------------------------------------------------------------------------- pure part
-def evaluation_lineage(rows: Sequence[Mapping[str, float]]) -> list[dict[str, float]]:
-    """The rows (file order) that lead to the last one: a row drops every earlier row at the same or more frames.
-
-    A run resumed from a checkpoint before its last evaluation appends evaluations of frames it had passed already;
-    the earlier rows at those frames belong to the abandoned branch. The result has strictly increasing ``frames``.
-    """
-    lineage: list[dict[str, float]] = []
-    for row in rows:
-        while lineage and lineage[-1]["frames"] >= row["frames"]:
-            lineage.pop()
-        lineage.append(dict(row))
-    return lineage
-
-
 def first_reaching(rows: Sequence[Mapping[str, float]], threshold: float) -> dict[str, float] | None:
     """The first row (in order) whose ``score`` is ≥ ``threshold``, or None if no row reaches it."""
     return next((dict(row) for row in rows if row["score"] >= threshold), None)
@@ -94,74 +92,6 @@ def mean_std(values: Sequence[float | None]) -> dict[str, float] | None:
     if present.size == 0:
         return None
     return {"mean": float(present.mean()), "std": float(present.std(ddof=STD_DDOF)), "n": int(present.size)}
-
-
-def check_seed_sets(
-    selection: Sequence[int] | int, held_out: Sequence[int] | int
-) -> tuple[tuple[int, ...], tuple[int, ...]]:
-    """Both seed sets as tuples (:func:`~.schedule.check_seeds`); ValueError if they share a seed or repeat one."""
-    selection, held_out = check_seeds(selection), check_seeds(held_out)
-    for name, seeds in (("selection_seeds", selection), ("held_out_seeds", held_out)):
-        if len(set(seeds)) != len(seeds):
-            raise ValueError(f"{name} must not repeat a seed, got {list(seeds)}")
-    shared = sorted(set(selection) & set(held_out))
-    if shared:
-        raise ValueError(
-            f"held_out_seeds {list(held_out)} and selection_seeds {list(selection)} share the seeds {shared}; "
-            "held-out seeds must never be chosen on: use disjoint sets (default 0-9 and 10-19)"
-        )
-    return selection, held_out
-
-
-@dataclass(frozen=True)
-class SeedScores:
-    """The RealAI scores of one policy on a set of seeds (official schedules), and its non-finite trials."""
-
-    seeds: tuple[int, ...]
-    scores: tuple[float, ...]
-    n_nonfinite: int = 0
-
-    @property
-    def mean(self) -> float:
-        return float(np.mean(self.scores))
-
-    @property
-    def std(self) -> float:
-        return float(np.std(self.scores, ddof=STD_DDOF))
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "seeds": list(self.seeds),
-            "scores": list(self.scores),
-            "mean": self.mean,
-            "std": self.std,
-            "n_nonfinite": self.n_nonfinite,
-        }
-
-
-def check_duration(duration: float | None, protocol: str) -> float:
-    """``duration`` in seconds as a float (None: ``protocol``'s trial length); ValueError unless a finite number > 0."""
-    if duration is None:
-        return float(get_protocol(protocol).t_final)
-    is_number = isinstance(duration, numbers.Real) and not isinstance(duration, bool)
-    if not (is_number and math.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration must be a number of seconds > 0 (or None: the protocol's), got {duration!r}")
-    return float(duration)
-
-
-def score_on_seeds(
-    policy: Mapping[str, Any],
-    robot: str,
-    seeds: Sequence[int],
-    protocol: str,
-    duration: float,
-    device: str | None = None,
-    progress: bool = False,
-) -> SeedScores:
-    """The RealAI scores of a policy bundle on ``seeds`` (official schedules), one batched evaluation."""
-    result = evaluate(policy, robot, seeds, protocol=protocol, duration=duration, device=device, progress=progress)
-    n_nonfinite = int(np.count_nonzero(~np.isnan(result.nonfinite_time)))
-    return SeedScores(tuple(seeds), tuple(float(s) for s in result.score), n_nonfinite)
 
 
 @dataclass(frozen=True)
@@ -177,6 +107,8 @@ class RunResult:
         training_eval: how those evaluations ran (the run config's ``eval.protocol``, ``eval.seeds``,
             ``eval.duration``).
         selection, held_out: the checkpoint's scores on the two seed sets.
+        selection_file: the checkpoint selection's JSON that chose the checkpoint (``checkpoint="selected"``), else
+            None.
     """
 
     label: str
@@ -191,6 +123,7 @@ class RunResult:
     training_eval: dict[str, Any]
     selection: SeedScores
     held_out: SeedScores
+    selection_file: str | None = None
 
 
 def run_summary(run: RunResult, threshold: float) -> dict[str, Any]:
@@ -201,6 +134,7 @@ def run_summary(run: RunResult, threshold: float) -> dict[str, Any]:
         "label": run.label,
         "run_dir": run.run_dir,
         "checkpoint": run.checkpoint,
+        "selection_file": run.selection_file,
         "seed": run.seed,
         "selection": run.selection.to_dict(),
         "held_out": run.held_out.to_dict(),
@@ -252,14 +186,6 @@ def aggregate_runs(summaries: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
             "wall_time_s": mean_std([s["final"]["wall_time_s"] for s in summaries]),
         },
     }
-
-
-def seed_range(seeds: Sequence[int]) -> str:
-    """``10–19`` for consecutive seeds, else ``0, 3, 5``."""
-    seeds = list(seeds)
-    if len(seeds) > 1 and seeds == list(range(seeds[0], seeds[0] + len(seeds))):
-        return f"{seeds[0]}–{seeds[-1]}"
-    return ", ".join(str(s) for s in seeds)
 
 
 def _frames(value: float | None) -> str:
@@ -381,9 +307,17 @@ class SeedStudy:
     def caption(self) -> str:
         return (
             f"{self.robot}, {self.protocol} ({self.duration:g} s trials, official schedules), {len(self.runs)} "
-            f"training run(s), checkpoint {self.checkpoint}. Scores: mean ± std over the seeds (per run) and of the "
-            f"runs' means (std with ddof {STD_DDOF}). Frames and training wall-clock time to the first training-time "
-            f"evaluation ≥ {self.threshold:.3f}, and to the chosen checkpoint (final)."
+            f"training run(s), checkpoint {self._checkpoint_text()}. Scores: mean ± std over the seeds (per run) and "
+            f"of the runs' means (std with ddof {STD_DDOF}). Frames and training wall-clock time to the first "
+            f"training-time evaluation ≥ {self.threshold:.3f}, and to the chosen checkpoint (final)."
+        )
+
+    def _checkpoint_text(self) -> str:
+        if self.checkpoint != SELECTED:
+            return self.checkpoint
+        return (
+            f"selected (each run's kept checkpoint chosen on seeds {seed_range(self.selection_seeds)} by "
+            "recipes/select_checkpoint.py)"
         )
 
     def markdown(self) -> str:
@@ -442,13 +376,25 @@ def _check_threshold(threshold: float) -> float:
 
 
 def _read_run(
-    run_dir: Path, checkpoint: str, robot: str, protocol: str, held_out: tuple[int, ...]
-) -> tuple[dict[str, Any], list[dict[str, float]]]:
-    """The run's checkpoint state and log lineage, every check of :func:`seed_study` made (ValueError naming it)."""
+    run_dir: Path, checkpoint: str, robot: str, protocol: str, duration: float, held_out: tuple[int, ...]
+) -> tuple[dict[str, Any], list[dict[str, float]], Path, SelectedCheckpoint | None]:
+    """The run's checkpoint state, log lineage, checkpoint path and (``checkpoint="selected"``) the selection that
+    chose it, every check of :func:`seed_study` made (ValueError naming it)."""
     if not (run_dir / EVALUATIONS_CSV).is_file():
         raise ValueError(f"run {run_dir}: no {EVALUATIONS_CSV} (has the run evaluated yet?)")
-    rows = read_evaluation_log(run_dir, required=LOG_COLUMNS)
-    path = run_dir / "checkpoints" / checkpoint
+    rows = read_evaluation_log(run_dir, required=CURVE_COLUMNS)
+    choice = None
+    if checkpoint == SELECTED:
+        choice = selected_checkpoint(run_dir, protocol, robot=robot, duration=duration)
+        chosen_on = sorted(set(choice.selection.seeds) & set(held_out))
+        if chosen_on:
+            raise ValueError(
+                f"{choice.source} chose on seeds {list(choice.selection.seeds)}, which include the held-out seeds "
+                f"{chosen_on}; held-out seeds must never be chosen on"
+            )
+        path = choice.path
+    else:
+        path = run_dir / "checkpoints" / checkpoint
     if not path.is_file():
         found = sorted(str(p.relative_to(run_dir / "checkpoints")) for p in (run_dir / "checkpoints").rglob("*.pt"))
         raise ValueError(f"run {run_dir}: no checkpoint checkpoints/{checkpoint}; it has {found}")
@@ -474,7 +420,13 @@ def _read_run(
             f"run {run_dir} chose its checkpoints on eval.seeds {list(eval_cfg.get('seeds'))}, which include the "
             f"held-out seeds {chosen_on}; held-out seeds must never be chosen on"
         )
-    return state, evaluation_lineage(rows)
+    return state, evaluation_lineage(rows), path, choice
+
+
+def _recorded(choice: SelectedCheckpoint | None, name: str, seeds: tuple[int, ...]) -> SeedScores | None:
+    """The selection's recorded ``selection`` / ``held_out`` scores when they are on ``seeds``; else None."""
+    recorded = None if choice is None else getattr(choice, name)
+    return recorded if recorded is not None and recorded.seeds == seeds else None
 
 
 def seed_study(
@@ -489,12 +441,18 @@ def seed_study(
     duration: float | None = None,
     device: str | None = None,
     progress: bool = False,
+    reuse: bool = True,
     report: Callable[[str], None] | None = None,
 ) -> SeedStudy:
     """Read and score each run of ``run_dirs`` (one per training seed; glob patterns expand,
     :func:`expand_run_dirs`), as the module docstring says.
 
-    ``checkpoint`` is a path under ``<run dir>/checkpoints/`` (``best.pt``, ``last.pt``, ``kept/<name>.pt``).
+    ``checkpoint`` is a path under ``<run dir>/checkpoints/`` (``best.pt``, ``last.pt``, ``kept/<name>.pt``), or
+    :data:`SELECTED` (``"selected"``): each run's checkpoint chosen by ``recipes/select_checkpoint.py`` under the same
+    ``protocol`` and ``duration`` (its ``checkpoint_selection_<protocol>.json``; the chosen file must be unchanged
+    since, and the seeds it was chosen on disjoint from ``held_out_seeds``). With ``reuse``, the scores that selection
+    recorded are taken where their seeds equal the study's (the same deterministic evaluation), and only the rest is
+    scored.
     ``threshold`` is the RealAI score the runs are timed to (``configs/seed_study.yaml`` holds the report's levels
     per robot). Each checkpoint is scored under
     ``protocol`` (official schedules, ``duration`` s trials, default the protocol's) on ``selection_seeds`` and on
@@ -510,25 +468,31 @@ def seed_study(
     selection, held_out = check_seed_sets(selection_seeds, held_out_seeds)
     threshold = _check_threshold(threshold)
     duration = check_duration(duration, protocol_name)
-    if not isinstance(checkpoint, str) or not checkpoint.endswith(".pt") or Path(checkpoint).is_absolute():
-        raise ValueError(f"checkpoint must be a *.pt path under <run dir>/checkpoints/ (best.pt), got {checkpoint!r}")
+    valid_path = isinstance(checkpoint, str) and checkpoint.endswith(".pt") and not Path(checkpoint).is_absolute()
+    if not (valid_path or checkpoint == SELECTED):
+        raise ValueError(
+            f"checkpoint must be a *.pt path under <run dir>/checkpoints/ (best.pt) or {SELECTED!r} (each run's "
+            f"choice by recipes/select_checkpoint.py), got {checkpoint!r}"
+        )
     paths = expand_run_dirs(run_dirs)
-    loaded = [(path, *_read_run(path, checkpoint, robot, protocol_name, held_out)) for path in paths]
+    loaded = [(path, *_read_run(path, checkpoint, robot, protocol_name, duration, held_out)) for path in paths]
     names = [path.resolve().name for path in paths]
     labels = names if len(set(names)) == len(names) else [str(path) for path in paths]
 
     runs = []
-    for label, (path, state, curve) in zip(labels, loaded):
+    for label, (path, state, curve, checkpoint_path, choice) in zip(labels, loaded):
         scores = {}
         for name, seeds in (("selection", selection), ("held_out", held_out)):
-            scores[name] = score_on_seeds(state["policy"], robot, seeds, protocol_name, duration, device, progress)
+            scores[name] = (_recorded(choice, name, seeds) if reuse else None) or score_on_seeds(
+                state["policy"], robot, seeds, protocol_name, duration, device, progress
+            )
         config = state["config"]
         eval_cfg = config.get("eval", {})
         wall_time = state.get("wall_time_s")
         run = RunResult(
             label=label,
             run_dir=str(path),
-            checkpoint=str(path / "checkpoints" / checkpoint),
+            checkpoint=str(checkpoint_path),
             seed=None if config.get("seed") is None else int(config["seed"]),
             frames=int(state["frames"]),
             iteration=int(state["iteration"]),
@@ -542,12 +506,21 @@ def seed_study(
             },
             selection=scores["selection"],
             held_out=scores["held_out"],
+            selection_file=None if choice is None else str(choice.source),
         )
         runs.append(run)
         if report is not None:
             report(
-                f"{label} (seed {run.seed}, {checkpoint} at {run.frames / 1e6:.1f}M frames): held out "
-                f"{run.held_out.mean:.3f} ± {run.held_out.std:.3f}, selection {run.selection.mean:.3f} ± "
+                f"{label} (seed {run.seed}, {_relative(checkpoint_path, path)} at {run.frames / 1e6:.1f}M frames): "
+                f"held out {run.held_out.mean:.3f} ± {run.held_out.std:.3f}, selection {run.selection.mean:.3f} ± "
                 f"{run.selection.std:.3f}"
             )
     return SeedStudy(robot, protocol_name, threshold, checkpoint, selection, held_out, duration, runs)
+
+
+def _relative(checkpoint: Path, run_dir: Path) -> str:
+    """The checkpoint's path under ``<run_dir>/checkpoints/`` (``kept/38000000.pt``), else the full path."""
+    try:
+        return str(checkpoint.resolve().relative_to((run_dir / "checkpoints").resolve()))
+    except ValueError:
+        return str(checkpoint)
