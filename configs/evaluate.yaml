@@ -2,6 +2,7 @@
 #   python recipes/evaluate.py robot=acrobot policy=<spec> seeds=[0,1,2] schedule=official output=results.json
 defaults:
   - robot: acrobot             # the shared robot group (configs/robot/): robot=acrobot | robot=pendubot
+  - evaluation_backend: default  # backend: local | ray, and ray.* (configs/evaluation_backend/default.yaml)
   - _self_
   - override hydra/job_logging: none     # no log files; the recipe prints
   - override hydra/hydra_logging: none
@@ -17,15 +18,6 @@ device: cpu                    # cpu | cuda | null
 threads: null                  # torch intra-op threads (null: torch's default)
 output: results.json           # relative to the current directory; plots are saved next to it
 progress: true                 # tqdm bar: simulated seconds per second and the running score
-backend: local                 # local (one batched simulation) | ray: the seeds split over Ray tasks, merged into
-                               #   the same results (pip install -e ".[distributed]"; docs/distributed.md)
-ray:                           # backend=ray only
-  shards: null                 # Ray tasks (contiguous blocks of seeds); null: one per CPU of the Ray cluster
-  num_cpus_per_shard: 1
-  init_config:                 # ray.init() arguments when no Ray runtime is up yet
-    address: null              #   null: $RAY_ADDRESS, a `ray start` cluster here, else a new local instance;
-                               #   local: always a new local instance; auto: join the running cluster
-    num_cpus: null             #   local instance only: CPUs it offers (null: all of this machine's)
 plots:
   enabled: true                # <output stem>_timeseries.png (best trial) and <output stem>_scores.png
   max_recorded_trials: 100     # keep time series of at most this many trials (the best of them is plotted)

@@ -4,6 +4,7 @@
 #   python recipes/seed_study.py robot=acrobot 'runs=[/work/runs/acrobot_one_run_seed*]' output=study/acrobot.json
 defaults:
   - robot: acrobot             # the shared robot group (configs/robot/): robot=acrobot | robot=pendubot
+  - evaluation_backend: default  # backend: local | ray, and ray.* (configs/evaluation_backend/default.yaml)
   - _self_
   - override hydra/job_logging: none     # no log files; the recipe prints
   - override hydra/hydra_logging: none

@@ -5,6 +5,7 @@
 defaults:
   - robot: null                # the shared robot group (configs/robot/): robot=acrobot | robot=pendubot; null: the
                                #   checkpoints' own robot
+  - evaluation_backend: default  # backend: local | ray, and ray.* (configs/evaluation_backend/default.yaml)
   - _self_
   - override hydra/job_logging: none     # no log files; the recipe prints
   - override hydra/hydra_logging: none

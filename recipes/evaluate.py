@@ -26,23 +26,20 @@ from areapo_torchrl.evaluation import (
 )
 from areapo_torchrl.evaluation.animation import animate_trial
 from areapo_torchrl.evaluation.plots import plot_recovery, plot_scores, plot_timeseries
-from areapo_torchrl.evaluation.recipe_cli import EXIT_BAD_INPUT, EXIT_NONFINITE, EXIT_OK, exit_with, fail
+from areapo_torchrl.evaluation.recipe_cli import (
+    EXIT_BAD_INPUT,
+    EXIT_NONFINITE,
+    EXIT_OK,
+    backend_arguments,
+    exit_with,
+    fail,
+)
 from areapo_torchrl.evaluation.schedule import check_seeds
 
 
 def _policy_label(spec: str) -> str:
     """A short name for titles: a path's file name, else the spec itself."""
     return Path(spec).name if ("/" in spec or spec.endswith((".npz", ".pt"))) else spec
-
-
-def _backend(cfg: DictConfig) -> dict:
-    """``evaluate``'s ``backend`` and ``backend_options`` from ``backend`` and ``ray.*`` (configs/evaluate.yaml)."""
-    backend = cfg.get("backend", "local")
-    if backend != "ray":
-        return {"backend": backend}
-    ray_cfg = OmegaConf.to_container(cfg.ray, resolve=True)
-    options = {"shards": ray_cfg["shards"], "num_cpus_per_shard": float(ray_cfg["num_cpus_per_shard"])}
-    return {"backend": backend, "backend_options": {**options, "ray_init_config": ray_cfg["init_config"]}}
 
 
 def run(cfg: DictConfig) -> int:
@@ -77,7 +74,7 @@ def run(cfg: DictConfig) -> int:
             device=device,
             progress=bool(cfg.progress),
             record=record,
-            **_backend(cfg),
+            **backend_arguments(cfg),
         )
     except (ValueError, ImportError) as error:  # ImportError: backend=ray without the 'distributed' extra
         return fail(str(error), EXIT_BAD_INPUT)

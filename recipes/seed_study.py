@@ -22,7 +22,14 @@ import torch
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from areapo_torchrl.evaluation import check_robot, get_protocol
-from areapo_torchrl.evaluation.recipe_cli import EXIT_BAD_INPUT, EXIT_NONFINITE, EXIT_OK, exit_with, fail
+from areapo_torchrl.evaluation.recipe_cli import (
+    EXIT_BAD_INPUT,
+    EXIT_NONFINITE,
+    EXIT_OK,
+    backend_arguments,
+    exit_with,
+    fail,
+)
 from areapo_torchrl.evaluation.seed_study import seed_study
 
 
@@ -61,11 +68,12 @@ def run(cfg: DictConfig) -> int:
             held_out_seeds=_seeds(cfg.held_out_seeds),
             duration=None if cfg.duration is None else cfg.duration,
             device=cfg.device,
+            **backend_arguments(cfg),
             progress=bool(cfg.progress),
             reuse=bool(cfg.reuse),
             report=print,
         )
-    except (ValueError, TypeError) as error:  # CheckpointError is a ValueError
+    except (ValueError, TypeError, ImportError) as error:  # CheckpointError: a ValueError; ImportError: no Ray
         return fail(str(error), EXIT_BAD_INPUT)
     output = Path(cfg.output)
     output.parent.mkdir(parents=True, exist_ok=True)

@@ -29,7 +29,14 @@ from areapo_torchrl.evaluation.checkpoint_selection import (
     select_checkpoint,
     selection_path,
 )
-from areapo_torchrl.evaluation.recipe_cli import EXIT_BAD_INPUT, EXIT_NONFINITE, EXIT_OK, exit_with, fail
+from areapo_torchrl.evaluation.recipe_cli import (
+    EXIT_BAD_INPUT,
+    EXIT_NONFINITE,
+    EXIT_OK,
+    backend_arguments,
+    exit_with,
+    fail,
+)
 
 
 def _seeds(value):
@@ -85,12 +92,13 @@ def run(cfg: DictConfig) -> int:
             max_frames=cfg.max_frames,
             duration=cfg.duration,
             device=cfg.device,
+            **backend_arguments(cfg),
             previous=previous,
             progress=bool(cfg.progress),
             report=None if cfg.progress else print,
             on_scored=lambda partial: _write(partial, output, cfg),
         )
-    except (ValueError, TypeError) as error:  # CheckpointError is a ValueError
+    except (ValueError, TypeError, ImportError) as error:  # CheckpointError: a ValueError; ImportError: no Ray
         return fail(str(error), EXIT_BAD_INPUT)
     _write(selection, output, cfg)
     stem = output.with_suffix("")

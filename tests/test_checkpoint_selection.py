@@ -249,3 +249,26 @@ def test_the_seed_study_scores_each_runs_selected_checkpoint(tiny_run, tmp_path,
     assert run_hydra_recipe("seed_study", _study(run, output)) == 2
     assert "which was written again since" in capsys.readouterr().err
     assert evaluations == []
+
+
+def test_the_evaluation_backend_reaches_every_evaluation(tiny_run, tmp_path, monkeypatch):
+    """backend=ray and ray.* go to each evaluation of the selection and of the seed study (tests/test_distributed.py
+    runs them on Ray)."""
+    seen = []
+
+    def spy(policy, robot, seeds, *, backend, backend_options, **options):
+        seen.append((backend, backend_options))
+        return evaluate(policy, robot, seeds, **options)
+
+    monkeypatch.setattr(scores_module, "evaluate", spy)
+    ray = ["backend=ray", "ray.shards=2", "ray.init_config.address=local"]
+    options = {"shards": 2, "num_cpus_per_shard": 1.0, "ray_init_config": {"address": "local", "num_cpus": None}}
+    assert run_hydra_recipe("select_checkpoint", [*_overrides(tiny_run, tmp_path / "sel.json"), *ray]) == 0
+    assert seen == [("ray", options)] * 5  # 4 checkpoints, then the chosen one held out
+    seen.clear()
+    study = [o for o in _study(tiny_run, tmp_path / "study.json") if o != "checkpoint=selected"]
+    assert run_hydra_recipe("seed_study", [*study, *ray]) == 0
+    assert seen == [("ray", options)] * 2
+    seen.clear()
+    assert run_hydra_recipe("seed_study", study) == 0
+    assert seen == [("local", None)] * 2

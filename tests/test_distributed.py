@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 import torch
 from hydra_recipe import run_hydra_recipe
+from test_seed_study import TINY_REALAI
 from test_train import PROJECT_ROOT, TINY, compose_config
 
 from areapo_torchrl.checkpoint import load_checkpoint
@@ -138,6 +139,30 @@ def test_evaluate_recipe_with_backend_ray_writes_the_in_process_results(ray_loca
         assert run_hydra_recipe("evaluate", overrides) == 0
     local, sharded = (json.loads(outputs[b].read_text()) for b in ("local", "ray"))
     assert sharded["trials"] == local["trials"] and sharded["mean_score"] == local["mean_score"]
+
+
+@needs_ray
+def test_checkpoint_selection_and_seed_study_on_ray_give_the_in_process_scores(ray_local, tmp_path):
+    run = tmp_path / "tiny"
+    loop.train(compose_config([*TINY_REALAI, "checkpoint.keep=true", "checkpoint.interval_frames=512"]), run_dir=run)
+    common = [f"run={run}", "selection_seeds=[0,1]", "held_out_seeds=[10]", "duration=2.0", "progress=false"]
+    results = {}
+    for backend in ("local", "ray"):
+        output = tmp_path / f"{backend}.json"
+        assert run_hydra_recipe("select_checkpoint", [*common, f"backend={backend}", "ray.shards=2",
+                                                      f"output={output}", "reuse=false"]) == 0
+        results[backend] = json.loads(output.read_text())
+    rows = {backend: [(r["frames"], r["scores"]) for r in result["checkpoints"]] for backend, result in results.items()}
+    assert rows["ray"] == rows["local"] and len(rows["local"]) == 2
+    assert results["ray"]["chosen"] == results["local"]["chosen"]
+    assert results["ray"]["held_out"] == results["local"]["held_out"]
+    study = ["robot=pendubot", f"runs=[{run}]", "selection_seeds=[0,1]", "held_out_seeds=[10]", "duration=2.0",
+             "threshold=0.0", "progress=false", "backend=ray", "ray.shards=2", f"output={tmp_path / 'study.json'}"]
+    assert run_hydra_recipe("seed_study", study) == 0
+    (summary,) = json.loads((tmp_path / "study.json").read_text())["runs"]
+    assert summary["selection"]["scores"] == evaluate(
+        load_checkpoint(summary["checkpoint"])["policy"], "pendubot", [0, 1], duration=2.0
+    ).score.tolist()
 
 
 def test_evaluation_backend_is_checked():

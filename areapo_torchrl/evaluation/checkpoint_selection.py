@@ -303,6 +303,8 @@ def select_checkpoint(
     max_frames: int | None = None,
     duration: float | None = None,
     device: str | None = None,
+    backend: str = "local",
+    backend_options: Mapping[str, Any] | None = None,
     previous: Mapping[str, Any] | None = None,
     progress: bool = False,
     report: Callable[[str], None] | None = None,
@@ -321,8 +323,10 @@ def select_checkpoint(
 
     Every input is checked before the first evaluation: the protocol, the seed sets, the duration, the frame range and
     that the run has kept checkpoints in it; a bad one is a ValueError naming it and what is allowed. A checkpoint of
-    another robot is a ValueError when it is loaded (nothing of it is scored).
+    another robot is a ValueError when it is loaded (nothing of it is scored). ``backend`` / ``backend_options``:
+    where each evaluation runs (:func:`~.evaluator.evaluate`; ``"ray"`` splits its seeds over Ray tasks).
     """
+    evaluation = {"device": device, "backend": backend, "backend_options": backend_options}
     protocol = get_protocol(protocol).name
     selection, held_out = check_seed_sets(selection_seeds, held_out_seeds)
     duration = check_duration(duration, protocol)
@@ -352,7 +356,7 @@ def select_checkpoint(
         reused = scores is not None
         if not reused:
             state = loaded.pop(candidate.path, None) or _load_policy_checkpoint(candidate.path, robot)
-            scores = score_on_seeds(state["policy"], robot, selection, protocol, duration, device)
+            scores = score_on_seeds(state["policy"], robot, selection, protocol, duration, **evaluation)
         rows.append(CheckpointScores(candidate, scores))
         if not reused and on_scored is not None:
             on_scored(selection_so_far())
@@ -371,7 +375,7 @@ def select_checkpoint(
         held = _reusable_held_out(previous, settings, chosen, held_out)
         if held is None:
             policy = _load_policy_checkpoint(chosen.checkpoint.path, robot)["policy"]
-            held = score_on_seeds(policy, robot, held_out, protocol, duration, device)
+            held = score_on_seeds(policy, robot, held_out, protocol, duration, **evaluation)
     return selection_so_far(held)
 
 

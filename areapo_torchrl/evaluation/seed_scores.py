@@ -88,9 +88,22 @@ def score_on_seeds(
     duration: float,
     device: str | None = None,
     progress: bool = False,
+    backend: str = "local",
+    backend_options: Mapping[str, Any] | None = None,
 ) -> SeedScores:
-    """The RealAI scores of a policy bundle on ``seeds`` (official schedules), one batched evaluation."""
-    result = evaluate(policy, robot, seeds, protocol=protocol, duration=duration, device=device, progress=progress)
+    """The RealAI scores of a policy bundle on ``seeds`` (official schedules), one batched evaluation
+    (``backend="ray"``: split over Ray tasks, the same per-seed scores; :func:`~.evaluator.evaluate`)."""
+    result = evaluate(
+        policy,
+        robot,
+        seeds,
+        protocol=protocol,
+        duration=duration,
+        device=device,
+        progress=progress,
+        backend=backend,
+        backend_options=backend_options,
+    )
     n_nonfinite = int(np.count_nonzero(~np.isnan(result.nonfinite_time)))
     return SeedScores(tuple(seeds), tuple(float(s) for s in result.score), n_nonfinite)
 

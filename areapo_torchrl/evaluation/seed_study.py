@@ -440,6 +440,8 @@ def seed_study(
     held_out_seeds: Sequence[int] | int = tuple(range(10, 20)),
     duration: float | None = None,
     device: str | None = None,
+    backend: str = "local",
+    backend_options: Mapping[str, Any] | None = None,
     progress: bool = False,
     reuse: bool = True,
     report: Callable[[str], None] | None = None,
@@ -456,7 +458,9 @@ def seed_study(
     ``threshold`` is the RealAI score the runs are timed to (``configs/seed_study.yaml`` holds the report's levels
     per robot). Each checkpoint is scored under
     ``protocol`` (official schedules, ``duration`` s trials, default the protocol's) on ``selection_seeds`` and on
-    ``held_out_seeds``, one batched evaluation each. ``report`` (e.g. ``print``) gets a line per run as it finishes.
+    ``held_out_seeds``, one batched evaluation each (``backend="ray"``: split over Ray tasks, the same per-seed
+    scores; ``backend_options`` as :func:`~.evaluator.evaluate`'s). ``report`` (e.g. ``print``) gets a line per run as
+    it finishes.
 
     Every input is checked before the first evaluation: the robot, the protocol, the seed sets (disjoint), the
     threshold, and each run (a directory with ``evaluations.csv`` and the checkpoint, the study's robot, training-time
@@ -484,7 +488,7 @@ def seed_study(
         scores = {}
         for name, seeds in (("selection", selection), ("held_out", held_out)):
             scores[name] = (_recorded(choice, name, seeds) if reuse else None) or score_on_seeds(
-                state["policy"], robot, seeds, protocol_name, duration, device, progress
+                state["policy"], robot, seeds, protocol_name, duration, device, progress, backend, backend_options
             )
         config = state["config"]
         eval_cfg = config.get("eval", {})
