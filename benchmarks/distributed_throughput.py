@@ -36,7 +36,7 @@ PROJECT_ROOT = Path(__file__).resolve().parents[1]
 def collector_config(name: str, workers: int):
     from hydra import compose, initialize_config_dir
 
-    overrides = ["logger=none", "progress_bar=false", f"collector={name}", "device.num_threads=1"]
+    overrides = ["recipe=none", "logger=none", "progress_bar=false", f"collector={name}", "device.num_threads=1"]
     if name == "ray":
         overrides.append(f"collector.num_workers={workers}")
     with initialize_config_dir(config_dir=str(PROJECT_ROOT / "configs"), version_base="1.3"):

@@ -51,7 +51,10 @@ EPOCHS, MINIBATCH = 6, 1024
 def recipe_config(iterations: int, device: str, extra: Sequence[str] = ()):
     from hydra import compose, initialize_config_dir
 
+    # the report's configuration (recipe=none) unless the overrides choose a recipe or a preset
+    chooses = any(o.startswith(("recipe=", "+experiment=")) for o in extra)
     overrides = [
+        *([] if chooses else ["recipe=none"]),
         *extra,
         f"algo.total_frames={iterations * FRAMES_PER_BATCH}",
         "logger=none",

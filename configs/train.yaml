@@ -1,12 +1,15 @@
 # AR-EAPO training recipe (recipes/train.py).
-# The defaults are the ICRA 2025 report's configuration (Table I of the authors' report,
-# docs/algorithm.md#hyperparameters): `python recipes/train.py` is the report's pendubot run (30M frames).
-#   robot=acrobot              the acrobot run
-#   env=icra2025_var4          Table I's "reset noise variance 4.0" (σ = 2) instead of the text's σ = 6.0
-#   env=icra2025_trig          (cos q, sin q) angle encoding: the base of the shipped policies (docs/results.md)
+# The default is our best recipe in one run: `python recipes/train.py` trains the pendubot's one-run recipe
+# (configs/recipe/pendubot_one_run.yaml, 40M frames: the shipped policy's fine-tune chain as schedules over frames,
+# docs/training.md#one-run-presets-experimentacrobot_one_run-experimentpendubot_one_run); `robot=acrobot` the acrobot's.
+#   recipe=none                the config groups alone: the ICRA 2025 report's configuration (Table I of the authors'
+#                              report, docs/algorithm.md#hyperparameters), 30M frames
+#   robot=acrobot recipe=none  the report's acrobot run
+#   env=icra2025_var4          Table I's "reset noise variance 4.0" (σ = 2) instead of the text's σ = 6.0 (with recipe=none)
 #   +experiment=iros2024       the IROS 2024 (AR-EAPO v2) preset: algo=iros2024 env=iros2024
 #   +experiment=smoke          end-to-end in < 1 min on 2 CPU cores
-#   +experiment=acrobot_one_run / pendubot_one_run   the shipped policies' fine-tune chain as schedules, one run
+#   +experiment=acrobot_hardware / pendubot_hardware / acrobot_hardware_randomized   the ICRA 2025 hardware stage
+#   +experiment=acrobot_one_run / pendubot_one_run   the default recipe of that robot, as a preset
 #                              (algo.lr, algo.tau, env.p_trunc, env.reward.* may follow schedules: docs/training.md)
 #   --multirun seed=1,2,3      a seed sweep (one hydra job per seed)
 defaults:
@@ -17,6 +20,7 @@ defaults:
   - logger: wandb
   - device: cpu
   - _self_
+  - recipe: ${robot}_one_run   # schedules and settings on top of the groups (configs/recipe/); none: the groups alone
 
 seed: 0          # seeds torch / numpy / python and the env's reset and truncation generators
 resume: null     # path of a training checkpoint (.pt) to continue from. The composed config must equal the

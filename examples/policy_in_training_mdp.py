@@ -68,10 +68,11 @@ SEAM_OFFSETS = (-0.05, -0.01, -1e-4, 1e-4, 0.01, 0.05)
 
 
 def training_mdp(robot: str, overrides: Sequence[str] = (), *, num_envs: int, seed: int = 0):
-    """The batched training env of ``configs/train.yaml`` (+ ``overrides``), without its observation normalisation:
-    the policy's own pipeline encodes and normalises the raw ``"state"``."""
+    """The batched training env of ``configs/train.yaml``'s config groups (``recipe=none``: the report's MDP) +
+    ``overrides``, without its observation normalisation: the policy's own pipeline encodes and normalises the raw
+    ``"state"``."""
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        cfg = compose("train", overrides=[f"robot={robot}", *overrides])
+        cfg = compose("train", overrides=[f"robot={robot}", "recipe=none", *overrides])
     kwargs = env_kwargs(cfg)
     kwargs["normalize_observations"] = False
     return make_training_env(num_envs=num_envs, seed=seed, **kwargs)

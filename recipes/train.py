@@ -1,14 +1,15 @@
-"""Train an AR-EAPO policy for the RealAIGym acrobot / pendubot (ICRA 2025 report configuration).
+"""Train an AR-EAPO policy for the RealAIGym acrobot / pendubot.
 
-    python recipes/train.py                         # the report's pendubot run (30M frames)
-    python recipes/train.py robot=acrobot           # the acrobot run
+    python recipes/train.py                         # our best recipe in one run: the pendubot's (40M frames)
+    python recipes/train.py robot=acrobot           # the acrobot's
+    python recipes/train.py recipe=none             # the ICRA 2025 report's configuration (Table I, 30M frames)
     python recipes/train.py +experiment=smoke       # end-to-end in < 1 min on 2 CPU cores
     python recipes/train.py --multirun seed=1,2,3   # a seed sweep
     python recipes/train.py --multirun seed=1,2,3 hydra/launcher=ray_sweep   # its jobs at once, on Ray
-    python recipes/train.py collector=ray           # collection on Ray actors (docs/distributed.md)
+    python recipes/train.py recipe=none collector=ray   # collection on Ray actors (docs/distributed.md)
     python recipes/train.py resume=outputs/<run>/checkpoints/last.pt   # continue a run
     python recipes/train.py init_from=<ckpt> env=icra2025_var4 algo.total_frames=40_000_000  # fine-tune a run
-    python recipes/train.py +experiment=pendubot_one_run   # a one-run preset: lr, τ, p_trunc, rewards on schedules
+    python recipes/train.py +experiment=acrobot_hardware   # the ICRA 2025 hardware stage (docs/hardware_stage.md)
 
 The loop is ``areapo_torchrl.training.loop.train`` (import it from there to run it in-process; ``train`` and
 ``TrainResult`` are re-exported here for code that loaded them from this file). One iteration: collect

@@ -33,7 +33,7 @@ PLANT = SIM.plant_params()
 
 def compose_config(overrides: list[str]):
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        return compose("train", overrides=overrides)
+        return compose("train", overrides=["recipe=none", *overrides])  # the groups, not the one-run recipe
 
 
 def _env(n: int, probability: float, seed: int = 0) -> TransformedEnv:

@@ -29,7 +29,7 @@ RANGES = {"m": (0.8, 1.2), "cf": (0.5, 2.0), "torque_gain": (0.9, 1.1)}
 
 def compose_config(overrides: list[str]):
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        return compose("train", overrides=overrides)
+        return compose("train", overrides=["recipe=none", *overrides])  # the groups, not the one-run recipe
 
 
 def _dr_env(n: int = 64, seed: int = 0, **kwargs) -> TransformedEnv:

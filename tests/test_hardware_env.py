@@ -24,7 +24,7 @@ CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 
 def compose_config(overrides: list[str]):
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        return compose("train", overrides=overrides)
+        return compose("train", overrides=["recipe=none", *overrides])  # the groups, not the one-run recipe
 
 
 # ------------------------------------------------------------------------------------ passive torque limit

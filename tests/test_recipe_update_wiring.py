@@ -25,7 +25,7 @@ CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 @pytest.fixture(scope="module")
 def table_one():
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        return compose("train", overrides=["robot=acrobot"])
+        return compose("train", overrides=["robot=acrobot", "recipe=none"])
 
 
 def test_estimator_loss_and_adam_carry_the_authors_values(table_one):

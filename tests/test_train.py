@@ -110,14 +110,16 @@ TABLE_ONE_FIELDS = {
 }
 
 
-def test_defaults_are_table_one_of_the_report():
+def test_recipe_none_is_table_one_of_the_report():
+    """``recipe=none``: the config groups alone, the report's Table I (the default recipe is the one-run's)."""
     table = _table_one()
-    cfg = compose_config([])
+    cfg = compose_config(["recipe=none"])
     for name, field in TABLE_ONE_FIELDS.items():
         assert OmegaConf.select(cfg, field) == _tex_value(table[name]), (name, field)
     # reset noise: the text's σ = 6.0 by default, Table I's "variance 4.0" as env=icra2025_var4
     assert cfg.env.reset_std == 6.0
-    assert compose_config(["env=icra2025_var4"]).env.reset_std ** 2 == _tex_value(table["reset noise variance"])
+    var4 = compose_config(["recipe=none", "env=icra2025_var4"])
+    assert var4.env.reset_std**2 == _tex_value(table["reset noise variance"])
     # the rest of the report's run: pendubot, 30M frames, 256/512 ReLU nets, Q, α, no torque term, v_max 30
     assert (cfg.robot.name, cfg.algo.total_frames) == ("pendubot", 30_000_000)
     assert (list(cfg.algo.policy_hidden_sizes), list(cfg.algo.critic_hidden_sizes)) == (
@@ -136,12 +138,15 @@ def test_defaults_are_table_one_of_the_report():
         ["robot=acrobot"],
         ["+experiment=smoke"],
         ["+experiment=iros2024"],
-        ["env=icra2025_var4", "logger=csv", "collector=multi_sync"],
+        ["recipe=none"],
+        ["recipe=none", "robot=acrobot"],
+        ["recipe=none", "env=icra2025_var4", "logger=csv", "collector=multi_sync"],
         ["env=icra2025_trig", "robot=acrobot"],
         ["env.reset_std=[6.0,6.0,2.0,2.0]", "algo.entropy_lmbda=null", "env.max_episode_steps=1000"],
         ["+experiment=acrobot_one_run"],
         ["+experiment=pendubot_one_run"],
-        ["algo.lr={kind:cosine,start:5e-4,end:5e-5}", "collector=multi_sync"],  # not an env value: allowed
+        ["recipe=none", "algo.lr={kind:cosine,start:5e-4,end:5e-5}", "collector=multi_sync"],  # not an env value
+        ["~algo.lr", "+algo.lr={kind:cosine,start:5e-4,end:5e-5}"],  # a recipe's schedule replaced by another kind
     ],
 )
 def test_presets_compose_and_validate(overrides):
@@ -185,8 +190,27 @@ def test_one_run_presets_end_where_the_shipped_chain_did(preset, robot, final):
             assert OmegaConf.select(OmegaConf.create(chain), name) == final[name], name
 
 
+def test_the_default_recipe_is_the_robots_one_run_and_the_presets_start_from_the_groups():
+    """``python recipes/train.py`` is the pendubot's one-run recipe, ``robot=acrobot`` the acrobot's (the
+    ``+experiment=<robot>_one_run`` presets are the same configs); every other preset starts from the config groups
+    (``recipe=none``), as before the one-run recipe became the default."""
+    as_dict = OmegaConf.to_container
+    for robot, overrides in (("pendubot", []), ("acrobot", ["robot=acrobot"])):
+        default = compose_config(overrides)
+        assert as_dict(default) == as_dict(compose_config([f"+experiment={robot}_one_run"]))
+        assert (default.run_name, default.env.name, default.algo.total_frames) == (
+            f"{robot}_one_run_seed0", "icra2025_trig", 40_000_000)
+        assert as_dict(compose_config([*overrides, "recipe=none"])) != as_dict(default)
+    for preset in ("smoke", "iros2024", "acrobot_hardware", "pendubot_hardware", "acrobot_hardware_randomized"):
+        composed = compose_config([f"+experiment={preset}"])
+        assert as_dict(composed) == as_dict(compose_config([f"+experiment={preset}", "recipe=none"])), preset
+        assert composed.algo.target_kl is None, preset  # no one-run setting leaks into it
+
+
 def test_trig_env_changes_only_the_encoding():
-    report, trig = (OmegaConf.to_container(compose_config(o)["env"]) for o in ([], ["env=icra2025_trig"]))
+    report, trig = (
+        OmegaConf.to_container(compose_config(["recipe=none", *o])["env"]) for o in ([], ["env=icra2025_trig"])
+    )
     changed = {k for k in report if report[k] != trig[k]}
     assert changed == {"name", "encoding"} and trig["encoding"] == "trig"
 
@@ -237,16 +261,16 @@ def test_iros2024_preset_follows_the_released_checkpoints():
 )
 def test_bad_values_fail_at_start_up_naming_the_field(override, field):
     overrides = ["collector=multi_sync", override] if field == "collector.num_workers" else [override]
-    cfg = compose_config(overrides)
+    cfg = compose_config(["recipe=none", *overrides])  # on the groups' plain values (a recipe's are schedules)
     with pytest.raises(ConfigError, match=rf"(?m)^  {re.escape(field)}: .*(got|must)"):
         validate_config(cfg)
 
 
 def test_schedules_of_env_values_are_refused_where_the_envs_live_in_workers():
-    cfg = compose_config(["collector=multi_sync", "env.p_trunc={kind:linear,start:0.005,end:0.02}"])
+    cfg = compose_config(["recipe=none", "collector=multi_sync", "env.p_trunc={kind:linear,start:0.005,end:0.02}"])
     with pytest.raises(ConfigError, match=r"(?m)^  env\.p_trunc: must be constant with collector=multi_sync"):
         validate_config(cfg)
-    validate_config(compose_config(["collector=multi_sync", "env.p_trunc={kind:constant,value:0.01}"]))
+    validate_config(compose_config(["recipe=none", "collector=multi_sync", "env.p_trunc={kind:constant,value:0.01}"]))
 
 
 def test_every_bad_field_is_reported_at_once():

@@ -267,7 +267,8 @@ def validate_config(cfg: DictConfig) -> DictConfig:
             if _changes(c.get(name), name, total_frames):
                 c.errors.append(
                     f"{name}: must be constant with collector={c.get('collector.name')} (its envs live in worker "
-                    "processes, where a schedule cannot reach them); use collector=single to schedule env values"
+                    "processes, where a schedule cannot reach them); use collector=single to schedule env values "
+                    "(the default one-run recipes do: recipe=none runs the config groups' constant values)"
                 )
     if c.get("collector.name") in ("multi_sync", "ray") and workers and num_envs and rollout_steps:
         if num_envs % workers:

@@ -3,7 +3,7 @@
 Before each minibatch's optimiser step the loss's ``kl_approx`` (SB3's estimator, mean of (r − 1) − log r with the
 ratio r = π(a|s) / π_old(a|s); docs/training.md#kl-early-stop) is compared with 1.5 · ``target_kl``. Past it the step
 is not taken and the iteration's remaining minibatches and epochs are dropped, as SB3's PPO does. ``target_kl=None``
-(the default, Table I) never stops, and the run is the same run bit for bit.
+(the default of the config groups, Table I) never stops, and the run is the same run bit for bit.
 """
 
 from __future__ import annotations

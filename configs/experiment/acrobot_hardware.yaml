@@ -5,6 +5,7 @@
 # mostly the score's "up" (a lower τ made the acrobot worse here). Checkpoints are chosen on the hardware protocol.
 #   python recipes/train.py +experiment=acrobot_hardware seed=0 device.num_threads=1 hydra.run.dir=<dir>
 defaults:
+  - override /recipe: none       # the config groups alone, not the default one-run recipe
   - override /robot: acrobot
   - override /env: hardware2025
   - override /algo: hardware2025

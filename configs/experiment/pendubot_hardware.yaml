@@ -6,6 +6,7 @@
 # are chosen on the hardware protocol.
 #   python recipes/train.py +experiment=pendubot_hardware seed=0 device.num_threads=1 hydra.run.dir=<dir>
 defaults:
+  - override /recipe: none       # the config groups alone, not the default one-run recipe
   - override /robot: pendubot
   - override /env: hardware2025
   - override /algo: hardware2025

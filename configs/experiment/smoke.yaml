@@ -1,6 +1,10 @@
 # @package _global_
 # End-to-end in under a minute on 2 CPU cores: 4 short iterations with the report's networks, a 2-seed,
 # 2-second evaluation, a checkpoint. `python recipes/train.py +experiment=smoke`
+defaults:
+  - override /recipe: none       # the config groups alone, not the default one-run recipe
+  - _self_
+
 algo:
   num_envs: 16
   rollout_steps: 64
