@@ -8,7 +8,7 @@
     python recipes/train.py --multirun seed=1,2,3 hydra/launcher=ray_sweep   # its jobs at once, on Ray
     python recipes/train.py recipe=none collector=ray   # collection on Ray actors (docs/distributed.md)
     python recipes/train.py resume=outputs/<run>/checkpoints/last.pt   # continue a run
-    python recipes/train.py init_from=<ckpt> env=icra2025_var4 algo.total_frames=40_000_000  # fine-tune a run
+    python recipes/train.py recipe=none init_from=<ckpt> env=icra2025_var4 algo.total_frames=40_000_000  # fine-tune
     python recipes/train.py +experiment=acrobot_hardware   # the ICRA 2025 hardware stage (docs/hardware_stage.md)
 
 The loop is ``areapo_torchrl.training.loop.train`` (import it from there to run it in-process; ``train`` and
