@@ -92,6 +92,23 @@ def test_plot_learning_curve_draws_two_runs_with_reference_lines(tmp_path):
     assert _is_png(plot_learning_curve({"rows": rows}, tmp_path / "rows.png"))
 
 
+def test_the_frames_axis_starts_at_zero_unless_asked_not_to(tmp_path, monkeypatch):
+    from areapo_torchrl.evaluation import plots
+
+    limits = []
+    save = plots._save_with_legend
+
+    def spy(figure, ax, output, *args, **kwargs):
+        limits.append(ax.get_xlim())
+        return save(figure, ax, output, *args, **kwargs)
+
+    monkeypatch.setattr(plots, "_save_with_legend", spy)
+    late = {"late": [{"frames": 50e6, "score": 0.70}, {"frames": 60e6, "score": 0.71}]}
+    plot_learning_curve(late, tmp_path / "whole.png")
+    plot_learning_curve(late, tmp_path / "part.png", from_zero=False)
+    assert limits[0][0] == 0 and 49e6 < limits[1][0] < 50e6 and limits[1][1] > 60e6
+
+
 def test_plot_learning_curve_rejects_a_csv_without_scores(tmp_path):
     (tmp_path / "no_score.csv").write_text("frames,iteration,mean_reward\n1000,1,-0.5\n")
     with pytest.raises(ValueError, match=r"no_score\.csv lacks the column\(s\) \['score'\]"):

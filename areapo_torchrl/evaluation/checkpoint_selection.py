@@ -250,7 +250,11 @@ class CheckpointSelection:
         row = self.chosen_row
         title = f"{self.robot}, {self.protocol}: kept checkpoints of {Path(self.run_dir).name}"
         return plot_learning_curve(
-            curves, path, title=title, reference_lines={f"chosen, {row.frames / 1e6:.2f}M": row.scores.mean}
+            curves,
+            path,
+            title=title,
+            reference_lines={f"chosen, {row.frames / 1e6:.2f}M": row.scores.mean},
+            from_zero=False,  # the candidates may be a run's last frames only
         )
 
 

@@ -183,9 +183,11 @@ def plot_learning_curve(
     *,
     title: str | None = None,
     reference_lines: Mapping[str, float] | None = None,
+    from_zero: bool = True,
 ) -> Path:
     """Save evaluation score vs frames, one line per ``{label: source}`` with a marker at every evaluation, and a
-    dashed horizontal line per ``reference_lines`` entry (e.g. ``{"released v3": 0.763}``), to ``output``.
+    dashed horizontal line per ``reference_lines`` entry (e.g. ``{"released v3": 0.763}``), to ``output``. The frames
+    axis starts at 0 (a whole run), or with ``from_zero=False`` at the curves' own range (e.g. a run's last part).
 
     A source is an evaluation log (see :mod:`areapo_torchrl.evaluation.evaluation_log`: the csv or a run dir) or
     its rows (mappings with ``frames`` and ``score``). Raises ``FileNotFoundError`` for a missing log and
@@ -203,7 +205,8 @@ def plot_learning_curve(
         color = REFERENCE_COLORS[index % len(REFERENCE_COLORS)]
         ax.axhline(value, color=color, lw=1.0, ls="--", label=f"{name} ({value:.3f})")
     ax.xaxis.set_major_formatter(EngFormatter())
-    ax.set_xlim(left=0)
+    if from_zero:
+        ax.set_xlim(left=0)
     ax.set_xlabel("frames")
     ax.set_ylabel("evaluation score (RealAI: uptime / duration)")
     return _save_with_legend(figure, ax, output, title, grid="both", legend="best")
