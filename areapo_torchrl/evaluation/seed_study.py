@@ -386,12 +386,7 @@ def _read_run(
     choice = None
     if checkpoint == SELECTED:
         choice = selected_checkpoint(run_dir, protocol, robot=robot, duration=duration)
-        chosen_on = sorted(set(choice.selection.seeds) & set(held_out))
-        if chosen_on:
-            raise ValueError(
-                f"{choice.source} chose on seeds {list(choice.selection.seeds)}, which include the held-out seeds "
-                f"{chosen_on}; held-out seeds must never be chosen on"
-            )
+        _check_not_chosen_on(held_out, f"{choice.source} chose on seeds", choice.selection.seeds)
         path = choice.path
     else:
         path = run_dir / "checkpoints" / checkpoint
@@ -414,13 +409,20 @@ def _read_run(
             f"run {run_dir} was evaluated under eval.protocol={eval_cfg.get('protocol')!r} during training; "
             f"the study's protocol is {protocol!r} (its threshold is a score of that protocol)"
         )
-    chosen_on = sorted(set(int(s) for s in eval_cfg.get("seeds", ())) & set(held_out))
-    if chosen_on:
-        raise ValueError(
-            f"run {run_dir} chose its checkpoints on eval.seeds {list(eval_cfg.get('seeds'))}, which include the "
-            f"held-out seeds {chosen_on}; held-out seeds must never be chosen on"
-        )
+    training_seeds = [int(s) for s in eval_cfg.get("seeds", ())]
+    _check_not_chosen_on(held_out, f"run {run_dir} chose its checkpoints on eval.seeds", training_seeds)
     return state, evaluation_lineage(rows), path, choice
+
+
+def _check_not_chosen_on(held_out: Sequence[int], chooser: str, seeds: Sequence[int]) -> None:
+    """ValueError ``"<chooser> <seeds>, which include the held-out seeds ..."`` when ``seeds`` share one with
+    ``held_out``: held-out seeds are never chosen on."""
+    shared = sorted(set(seeds) & set(held_out))
+    if shared:
+        raise ValueError(
+            f"{chooser} {list(seeds)}, which include the held-out seeds {shared}; "
+            "held-out seeds must never be chosen on"
+        )
 
 
 def _recorded(choice: SelectedCheckpoint | None, name: str, seeds: tuple[int, ...]) -> SeedScores | None:
@@ -479,6 +481,7 @@ def seed_study(
             f"choice by recipes/select_checkpoint.py), got {checkpoint!r}"
         )
     paths = expand_run_dirs(run_dirs)
+    evaluation = {"device": device, "progress": progress, "backend": backend, "backend_options": backend_options}
     loaded = [(path, *_read_run(path, checkpoint, robot, protocol_name, duration, held_out)) for path in paths]
     names = [path.resolve().name for path in paths]
     labels = names if len(set(names)) == len(names) else [str(path) for path in paths]
@@ -488,7 +491,7 @@ def seed_study(
         scores = {}
         for name, seeds in (("selection", selection), ("held_out", held_out)):
             scores[name] = (_recorded(choice, name, seeds) if reuse else None) or score_on_seeds(
-                state["policy"], robot, seeds, protocol_name, duration, device, progress, backend, backend_options
+                state["policy"], robot, seeds, protocol_name, duration, **evaluation
             )
         config = state["config"]
         eval_cfg = config.get("eval", {})
