@@ -25,6 +25,10 @@ Measures, at batch 1, 64, 4096 and 65536, float32 and float64, eager and compile
 * ``dist-off`` / ``dist-on`` (eager, float32, batch 64 and 4096): the training env at p_trunc 0.01 without and with
   disturbance resets (``disturbance_reset=0.5``, ``sim_2025``'s push), measured alternately;
   ``disturbance_over_off_b{B}`` = step time with them / without;
+* ``plant-torch`` / ``plant-numpy`` (eager, float32, batch 64 and 4096): the training env, the hardware env (5
+  substeps) and the training env with disturbance resets, with the plant step's arithmetic in torch
+  (``dynamics.NUMPY_MAX_ROWS = 0``) and in numpy (the default on CPU), measured alternately;
+  ``numpy_over_torch_b{B}[_hw|_dist]`` = step time numpy / torch;
 * ``baseline``: one trajectory of the same plant in plain numpy, written like the official RealAIGym
   ``DoublePendulumPlant.forward_dynamics`` + ``Simulator.runge_integrator`` (``np.linalg.inv(M)``, RK4,
   dt = 0.01).
@@ -44,6 +48,7 @@ step time that the torchrl floor takes, from the alternating ``env / floor`` row
     python benchmarks/env_throughput.py --randomization-only   # only the hw-fixed / hw-random rows
     python benchmarks/env_throughput.py --floor-only [--no-compile]   # only the env / torchrl-floor rows
     python benchmarks/env_throughput.py --disturbance-only   # only the dist-off / dist-on rows
+    python benchmarks/env_throughput.py --numpy-path-only    # only the plant-torch / plant-numpy rows
 """
 
 from __future__ import annotations
@@ -61,7 +66,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs import Compose, EnvBase, Transform, TransformedEnv
 
-from areapo_torchrl.envs import PlantParams, make_training_env
+from areapo_torchrl.envs import PlantParams, dynamics, make_training_env
 from areapo_torchrl.envs.double_pendulum import ACTUATED_JOINTS
 from areapo_torchrl.envs.dynamics import step
 from areapo_torchrl.evaluation import get_protocol
@@ -282,15 +287,21 @@ def hardware_env(robot: str, batch: int, substeps: int, randomized: bool) -> Env
     )
 
 
-def alternating_rates(envs: list[EnvBase], batch: int, repeats: int) -> list[float]:
+def alternating_rates(
+    envs: list[EnvBase], batch: int, repeats: int, setups: list[Callable[[], None]] | None = None
+) -> list[float]:
     """Steps/s of each env's rollout, the envs measured in turn within each repeat (medians): on a shared machine
-    the load then changes the rates alike, which a ratio of them cancels."""
+    the load then changes the rates alike, which a ratio of them cancels. ``setups[i]()`` runs before each
+    measurement of ``envs[i]`` (e.g. to switch a module setting)."""
     steps = max(3, min(100, 200_000 // batch))
     rates: list[list[float]] = [[] for _ in envs]
-    for env in envs:
+    setups = setups or [lambda: None] * len(envs)
+    for setup, env in zip(setups, envs):
+        setup()
         env.rollout(3, break_when_any_done=False)
     for _ in range(repeats):
         for i, env in enumerate(envs):
+            setups[i]()
             start = time.perf_counter()
             env.rollout(steps, break_when_any_done=False)
             rates[i].append(batch * steps / (time.perf_counter() - start))
@@ -338,6 +349,40 @@ def report_disturbance(robot: str, repeats: int, results: dict) -> None:
         print(f"{'':<16}{batch:>7} disturbance resets p = 0.5 / none, step time {off / on:.3f}", flush=True)
 
 
+def report_numpy_path(robot: str, repeats: int, results: dict) -> None:
+    """The plant-torch / plant-numpy rows (float32, eager): the training env (ICRA plant), the hardware env (model
+    1.0, 5 substeps) and the training env with disturbance resets (p_trunc 0.01, p = 0.5: a 20-step burst on the
+    pushed rows), with ``dynamics.step_clipped``'s arithmetic in torch (``NUMPY_MAX_ROWS = 0``) and in numpy (the
+    default on CPU), measured alternately; ``numpy_over_torch_b{B}[_hw|_dist]`` = step time numpy / torch."""
+    default = dynamics.NUMPY_MAX_ROWS
+
+    def use(rows: int) -> Callable[[], None]:
+        return lambda: setattr(dynamics, "NUMPY_MAX_ROWS", rows)
+
+    try:
+        push = get_protocol("sim_2025").reset_push()
+        for tag, make, plant in (
+            ("", lambda b: make_training_env(robot, b, seed=0), "ICRA plant"),
+            ("_hw", lambda b: hardware_env(robot, b, 5, False), "hardware plant, 5 substeps"),
+            (
+                "_dist",
+                lambda b: make_training_env(robot, b, p_trunc=0.01, disturbance_reset=0.5, disturbance_push=push),
+                "ICRA plant, disturbance resets p = 0.5",
+            ),
+        ):
+            for batch in (64, 4096):
+                env = make(batch)
+                torch_rate, numpy_rate = alternating_rates([env, env], batch, repeats, [use(0), use(default)])
+                results[f"plant_torch_steps_per_s_b{batch}{tag}"] = torch_rate
+                results[f"plant_numpy_steps_per_s_b{batch}{tag}"] = numpy_rate
+                results[f"numpy_over_torch_b{batch}{tag}"] = ratio = torch_rate / numpy_rate
+                for what, rate in (("plant-torch", torch_rate), ("plant-numpy", numpy_rate)):
+                    print(f"{what:<16}{batch:>7} {'f32':>5} {'eager':>9} {rate:>15,.0f}   {plant}", flush=True)
+                print(f"{'':<16}{batch:>7} numpy / torch plant arithmetic, step time {ratio:.3f}", flush=True)
+    finally:
+        dynamics.NUMPY_MAX_ROWS = default
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="batch 64 and 4096, float32 only, 3 repeats")
@@ -350,6 +395,7 @@ def main() -> None:
     )
     parser.add_argument("--floor-only", action="store_true", help="only the env / torchrl-floor rows (batch 64, 4096)")
     parser.add_argument("--disturbance-only", action="store_true", help="only the dist-off / dist-on rows")
+    parser.add_argument("--numpy-path-only", action="store_true", help="only the plant-torch / plant-numpy rows")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     repeats = args.repeats or (3 if args.quick else 5)
@@ -375,6 +421,10 @@ def main() -> None:
         return
     if args.disturbance_only:
         report_disturbance(args.robot, repeats, results)
+        print(json.dumps({**results, "threads": torch.get_num_threads(), "repeats": repeats}))
+        return
+    if args.numpy_path_only:
+        report_numpy_path(args.robot, repeats, results)
         print(json.dumps({**results, "threads": torch.get_num_threads(), "repeats": repeats}))
         return
     base = numpy_baseline(plant, 300 if args.quick else 1000, repeats)
@@ -411,6 +461,7 @@ def main() -> None:
     report_floor_shares(args.robot, modes, repeats, results)
     report_randomization(args.robot, repeats, results)
     report_disturbance(args.robot, repeats, results)
+    report_numpy_path(args.robot, repeats, results)
     results["threads"] = torch.get_num_threads()
     results["repeats"] = repeats
     print(json.dumps(results))

@@ -396,3 +396,54 @@ def test_substeps_are_chained_steps_bit_for_bit(integrator):
         assert torch.equal(step(x, tau, plant, 0.01, integrator, substeps=5), chained)
     with pytest.raises(ValueError, match="substeps must be a positive integer, got 0"):
         step(x, tau, plants[0], 0.01, substeps=0)
+
+
+def _plant_batch(n: int, shape: tuple[int, ...], dtype: torch.dtype) -> PlantBatch:
+    batch = PlantBatch.from_params(_random_plants(n), dtype=dtype)
+    return PlantBatch(batch.values.reshape(*shape, -1), batch.torque_limit)
+
+
+def _torch_path_step(monkeypatch, *args, **kwargs) -> torch.Tensor:
+    """``step`` with the numpy path switched off (the pure torch operations)."""
+    from areapo_torchrl.envs import dynamics
+
+    with monkeypatch.context() as m:
+        m.setattr(dynamics, "NUMPY_MAX_ROWS", 0)
+        return step(*args, **kwargs)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("shape", [(1,), (37,), (64,), (4099,), (3, 7)])
+@pytest.mark.parametrize(
+    "plant_kind, integrator, substeps",
+    [("icra", "rk4", 1), ("hardware", "rk4", 5), ("gain", "euler", 1), ("batch", "rk4", 5), ("batch", "euler", 1)],
+)
+def test_numpy_path_is_the_torch_path_bit_for_bit(monkeypatch, dtype, shape, plant_kind, integrator, substeps):
+    # small CPU batches run the arithmetic in numpy (sin/cos/arctan by torch): the same IEEE operations in the
+    # same order, so every bit must agree with the torch operations
+    n = math.prod(shape)
+    plant = {
+        "icra": ICRA_PLANT,
+        "hardware": PlantParams.from_preset("design_C.1/model_1.0"),
+        "gain": PlantParams.from_preset("design_C.1/model_1.0", torque_gain=0.9),
+        "batch": _plant_batch(n, shape, dtype) if plant_kind == "batch" else None,
+    }[plant_kind]
+    g = torch.Generator().manual_seed(n)
+    x = (torch.randn(*shape, 4, generator=g) * torch.tensor([3.0, 3.0, 10.0, 10.0])).to(dtype)
+    tau = (torch.randn(*shape, 2, generator=g) * 8).to(dtype)
+    out = step(x, tau, plant, 0.01, integrator, substeps)
+    assert out.shape == x.shape and out.dtype == dtype and out.is_contiguous()
+    assert torch.equal(out, _torch_path_step(monkeypatch, x, tau, plant, 0.01, integrator, substeps))
+
+
+def test_numpy_path_keeps_non_finite_states_silent_and_gradients_on_the_torch_path(monkeypatch, recwarn):
+    x = torch.tensor([[0.1, 0.2, 0.0, 0.0], [float("nan"), 0.0, 0.0, 0.0], [0.0, 0.0, float("inf"), 1e38]])
+    tau = torch.zeros(3, 2)
+    out = step(x, tau, ICRA_PLANT, 0.01)
+    expected = _torch_path_step(monkeypatch, x, tau, ICRA_PLANT, 0.01)
+    torch.testing.assert_close(out, expected, rtol=0, atol=0, equal_nan=True)
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]  # numpy's overflow warnings are off
+    # a state that autograd must see takes the torch operations
+    x = torch.randn(5, 4, dtype=torch.float64, requires_grad=True)
+    step(x, torch.ones(5, 2, dtype=torch.float64), ICRA_PLANT, 0.01).sum().backward()
+    assert x.grad is not None and torch.isfinite(x.grad).all()

@@ -14,7 +14,8 @@ upright) and ``q2`` is relative to link 1. The state is ``x = (q1, q2, q̇1, q̇
     F_i = b_i q̇_i + cf_i arctan(100 q̇_i)
 
 Every function takes tensors with arbitrary leading (batch) dimensions, in float32 or float64, on any device,
-and is differentiable. Torque is the full 2-joint vector ``τ = (τ1, τ2)``: which joint is actuated is a property
+and is differentiable. On small CPU batches (up to ``NUMPY_MAX_ROWS`` envs) that autograd need not see,
+:func:`step` runs its arithmetic in numpy on the tensors' memory, with the same bits (``docs/env_speed.md``). Torque is the full 2-joint vector ``τ = (τ1, τ2)``: which joint is actuated is a property
 of the task (acrobot: elbow, pendubot: shoulder), not of the plant.
 """
 
@@ -27,6 +28,7 @@ from dataclasses import dataclass, fields, replace
 from types import ModuleType
 from typing import Any, Literal, NamedTuple
 
+import numpy as np
 import torch
 
 from areapo_torchrl import kinematics
@@ -507,8 +509,10 @@ def step_clipped(
     same IEEE operations in the same order as the per-component formulas above, so the result does not
     depend on this layout bit for bit (``docs/env_speed.md``).
     """
-    tau1, tau2 = torque.unbind(-1)
     plant = _fold(p, state)
+    if _runs_in_numpy(state, torque, plant):
+        return _step_clipped_numpy(state, torque, plant, dt, integrator, substeps)
+    tau1, tau2 = torque.unbind(-1)
     if not _is_one(plant.gain):
         tau1, tau2 = tau1 * plant.gain, tau2 * plant.gain
         plant = plant._replace(gain=1.0)
@@ -523,12 +527,101 @@ def step_clipped(
     return x.movedim(0, -1).contiguous()
 
 
-def _integrate_rows(x, tau1, tau2, plant: _Folded, half, full, six, integrator: str) -> torch.Tensor:
-    """One RK4 (or Euler) step of the state rows ``x`` [4, *B]; returns the next rows [4, *B]."""
+#: :func:`step_clipped` runs its arithmetic in numpy on CPU batches of up to this many envs (``state[..., 0]``
+#: entries); above it torch's kernels may use several threads. Set it to 0 to always use torch.
+NUMPY_MAX_ROWS = 16384
 
-    def f(xs: torch.Tensor) -> torch.Tensor:  # ẋ at the rows xs, as rows
-        q1, q2, w1, w2 = xs.unbind(0)
-        return torch.stack((w1, w2, *joint_accelerations(q1, q2, w1, w2, tau1, tau2, plant)))
+
+def _runs_in_numpy(state: torch.Tensor, torque: torch.Tensor, plant: _Folded) -> bool:
+    """Whether :func:`step_clipped` takes its numpy path: eager, CPU, a batch of at most ``NUMPY_MAX_ROWS``, one
+    dtype, and nothing that autograd must see."""
+    if torch.compiler.is_compiling() or state.device.type != "cpu" or torque.device.type != "cpu":
+        return False
+    if state.ndim < 2 or state.dtype not in _NUMPY_DTYPES or torque.dtype != state.dtype:
+        return False
+    if state.numel() > 4 * NUMPY_MAX_ROWS:
+        return False
+    per_env = [v for v in _constant_values(plant) if isinstance(v, torch.Tensor)]
+    if any(v.device.type != "cpu" or v.dtype != state.dtype for v in per_env):
+        return False
+    return not (torch.is_grad_enabled() and any(t.requires_grad for t in (state, torque, *per_env)))
+
+
+_NUMPY_DTYPES = (torch.float32, torch.float64)
+
+
+def _constant_values(c: _Folded) -> tuple:
+    return (*c[:7], *c.b, *c.cf, c.gain, c.coulomb_slope)
+
+
+class _TorchTranscendentals:
+    """``sin``, ``cos`` and ``arctan`` of numpy arrays, computed by torch's kernels on the arrays' memory (no
+    copy in or out). numpy's own float32 ``sin``/``cos`` round differently from torch's; its ``+ − × ÷`` do not
+    (correctly rounded), so the numpy path keeps every bit of the torch path."""
+
+    @staticmethod
+    def sin(a: Any) -> Any:
+        return torch.sin(torch.from_numpy(a)).numpy()
+
+    @staticmethod
+    def cos(a: Any) -> Any:
+        return torch.cos(torch.from_numpy(a)).numpy()
+
+    @staticmethod
+    def arctan(a: Any) -> Any:
+        return torch.arctan(torch.from_numpy(a)).numpy()
+
+
+def _step_clipped_numpy(
+    state: torch.Tensor, torque: torch.Tensor, plant: _Folded, dt: float, integrator: str, substeps: int
+) -> torch.Tensor:
+    """:func:`step_clipped`'s arithmetic in numpy on the tensors' memory (zero-copy), the transcendental
+    functions by torch (:class:`_TorchTranscendentals`). A small batch is overhead-bound: a numpy operation costs
+    about a third of a torch dispatch. The same IEEE operations in the same order as the torch path: the same
+    bits (tested)."""
+    dtype = np.dtype(str(state.dtype).removeprefix("torch."))
+    u = torque.detach().numpy()
+    tau1, tau2 = u[..., 0], u[..., 1]
+    c = _numpy_constants(plant, dtype)
+    with np.errstate(all="ignore"):  # as torch: an overflow or 0/0 gives inf/nan silently (the env screens them)
+        if not _is_one(c.gain):
+            tau1, tau2 = tau1 * c.gain, tau2 * c.gain
+            c = c._replace(gain=1.0)
+        h = dt / substeps
+        half, full, six = dtype.type(0.5 * h), dtype.type(h), dtype.type(6.0)
+        x = np.moveaxis(state.detach().numpy(), -1, 0)
+        for _ in range(substeps):
+            x = _integrate_rows(x, tau1, tau2, c, half, full, six, integrator, np)
+        return torch.from_numpy(np.ascontiguousarray(np.moveaxis(x, 0, -1)))
+
+
+def _numpy_constants(c: _Folded, dtype: np.dtype) -> _Folded:
+    """``c`` for the numpy path: floats as numpy scalars of ``dtype`` (cast first, as the torch path's 0-dim
+    tensors), per-env tensors as numpy views; zeros and ones stay Python numbers (a term the plant lacks is
+    skipped, a unit torque gain applies nothing)."""
+
+    def cast(v: Any) -> Any:
+        if isinstance(v, torch.Tensor):
+            return v.detach().numpy()
+        return v if _is_zero(v) or _is_one(v) else dtype.type(v)
+
+    flat = [cast(v) for v in _constant_values(c)]
+    return c._replace(
+        **dict(zip(c._fields[:7], flat[:7])), b=tuple(flat[7:9]), cf=tuple(flat[9:11]), gain=flat[11],
+        coulomb_slope=flat[12],
+    )
+
+
+def _integrate_rows(
+    x, tau1, tau2, plant: _Folded, half, full, six, integrator: str, xp: ModuleType = torch
+) -> torch.Tensor:
+    """One RK4 (or Euler) step of the state rows ``x`` [4, *B]; returns the next rows [4, *B]. ``xp=numpy``:
+    ``x`` and the rest are numpy arrays (:func:`_step_clipped_numpy`)."""
+    stack, funcs = (np.stack, _TorchTranscendentals) if xp is np else (torch.stack, torch)
+
+    def f(xs):  # ẋ at the rows xs, as rows
+        q1, q2, w1, w2 = xs
+        return stack((w1, w2, *joint_accelerations(q1, q2, w1, w2, tau1, tau2, plant, funcs)))
 
     k = f(x)
     if integrator != "euler":
