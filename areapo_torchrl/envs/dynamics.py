@@ -15,8 +15,9 @@ upright) and ``q2`` is relative to link 1. The state is ``x = (q1, q2, q̇1, q̇
 
 Every function takes tensors with arbitrary leading (batch) dimensions, in float32 or float64, on any device,
 and is differentiable. On small CPU batches (up to ``NUMPY_MAX_ROWS`` envs) that autograd need not see,
-:func:`step` runs its arithmetic in numpy on the tensors' memory, with the same bits (``docs/env_speed.md``). Torque is the full 2-joint vector ``τ = (τ1, τ2)``: which joint is actuated is a property
-of the task (acrobot: elbow, pendubot: shoulder), not of the plant.
+:func:`step` runs its arithmetic in numpy on the tensors' memory, with the same bits (``docs/env_speed.md``).
+Torque is the full 2-joint vector ``τ = (τ1, τ2)``: which joint is actuated is a property of the task (acrobot:
+elbow, pendubot: shoulder), not of the plant.
 """
 
 from __future__ import annotations
@@ -507,7 +508,8 @@ def step_clipped(
     (cached): a Python number costs a scalar-wrapping dispatch in every operation, a 0-dim tensor does not,
     and both round the same (the constant is cast to the state's dtype first). Every entry goes through the
     same IEEE operations in the same order as the per-component formulas above, so the result does not
-    depend on this layout bit for bit (``docs/env_speed.md``).
+    depend on this layout bit for bit (``docs/env_speed.md``). Eager on small CPU batches, the same operations run
+    in numpy (:func:`_step_clipped_numpy`), again with the same bits.
     """
     plant = _fold(p, state)
     if _runs_in_numpy(state, torque, plant):
@@ -606,15 +608,11 @@ def _numpy_constants(c: _Folded, dtype: np.dtype) -> _Folded:
         return v if _is_zero(v) or _is_one(v) else dtype.type(v)
 
     flat = [cast(v) for v in _constant_values(c)]
-    return c._replace(
-        **dict(zip(c._fields[:7], flat[:7])), b=tuple(flat[7:9]), cf=tuple(flat[9:11]), gain=flat[11],
-        coulomb_slope=flat[12],
-    )
+    named = dict(zip(c._fields[:7], flat[:7]))
+    return c._replace(**named, b=tuple(flat[7:9]), cf=tuple(flat[9:11]), gain=flat[11], coulomb_slope=flat[12])
 
 
-def _integrate_rows(
-    x, tau1, tau2, plant: _Folded, half, full, six, integrator: str, xp: ModuleType = torch
-) -> torch.Tensor:
+def _integrate_rows(x, tau1, tau2, plant: _Folded, half, full, six, integrator: str, xp: ModuleType = torch) -> Any:
     """One RK4 (or Euler) step of the state rows ``x`` [4, *B]; returns the next rows [4, *B]. ``xp=numpy``:
     ``x`` and the rest are numpy arrays (:func:`_step_clipped_numpy`)."""
     stack, funcs = (np.stack, _TorchTranscendentals) if xp is np else (torch.stack, torch)
