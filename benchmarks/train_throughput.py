@@ -20,7 +20,10 @@ Recipe and bound run in alternating rounds (``--rounds``) and report medians, be
 shared: a busy neighbour slows single iterations several-fold. ``wall_frames_per_s`` includes the set-up.
 
 Last stdout line: JSON with ``frames_per_s``, ``bound_frames_per_s``, ``ratio``, ``peak_rss_mb`` (+ details:
-``collect_share`` = the share of an iteration spent collecting, which the bound does not do, and
+``collect_share`` = the share of an iteration spent collecting, which the bound does not do,
+``estimate_share`` = the share spent in the estimator (``AREntropyGAE``: the critic's pass over the batch and the
+recursion), the one part of an iteration that could run beside the collection without changing a result, since the
+critic is not updated while collecting, and
 ``update_ratio`` = bound time / the recipe's update time, estimator and minibatch loss included, i.e. what the
 ratio would be if collection cost nothing; the line before it says the same in words).
 ``--profile`` prints the top of a cProfile of one recipe iteration instead.
@@ -87,6 +90,7 @@ def run_recipe(iterations: int, warmup: int, device: str, extra: Sequence[str] =
     return {
         "iteration": [FRAMES_PER_BATCH / m["train/frames_per_s"] for m in timed],
         "collect": [m["train/time_collect_s"] for m in timed],
+        "estimate": [m["train/time_estimate_s"] for m in timed],
         "update": [m["train/time_update_s"] for m in timed],
         "wall": [wall / (warmup + iterations)],
     }
@@ -180,7 +184,7 @@ def main() -> None:
         profile_recipe(args.device, args.top, args.override)
         return
     # alternate recipe and bound rounds so that both see the same (shared, noisy) machine
-    recipe: dict[str, list[float]] = {"iteration": [], "collect": [], "update": [], "wall": []}
+    recipe: dict[str, list[float]] = {"iteration": [], "collect": [], "estimate": [], "update": [], "wall": []}
     bound: list[float] = []
     obs_dim, action_dim = env_sizes(args.override)
     for _ in range(args.rounds):
@@ -200,6 +204,7 @@ def main() -> None:
         "bound_s_per_iter": median(bound),
         "wall_frames_per_s": FRAMES_PER_BATCH / median(recipe["wall"]),
         "collect_share": median(recipe["collect"]) / median(recipe["iteration"]),
+        "estimate_share": median(recipe["estimate"]) / median(recipe["iteration"]),
         "update_ratio": median(bound) / median(recipe["update"]),
         "threads": torch.get_num_threads(),
         "iterations": args.iterations * args.rounds,
@@ -209,7 +214,8 @@ def main() -> None:
     print(
         f"recipe {frames_per_s:,.0f} frames/s, bound {bound_frames_per_s:,.0f} frames/s: ratio {report['ratio']:.2f} "
         f"(collection {report['collect_share']:.0%} of an iteration; update alone vs the bound "
-        f"{report['update_ratio']:.2f})"
+        f"{report['update_ratio']:.2f}); the estimator, the only work that could overlap collection exactly, "
+        f"{report['estimate_share']:.1%} of an iteration"
     )
     print(json.dumps({k: round(v, 4) if isinstance(v, float) else v for k, v in report.items()}))
 

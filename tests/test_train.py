@@ -340,6 +340,10 @@ def test_csv_logger_writes_one_file_per_metric(tiny_runs):
     assert [int(r.split(",")[0]) for r in rows] == [256, 512, 768, 1024]  # step = frames
     assert (scalars / "eval" / "score.csv").is_file()
     assert "gain_step_size" in next((full.run_dir / "csv" / "texts").rglob("*")).read_text()
+    # the phases' wall times: the estimator's is part of the update's
+    for h in full.history:
+        assert 0 < h["train/time_estimate_s"] < h["train/time_update_s"] and h["train/time_collect_s"] > 0
+    assert (scalars / "train" / "time_estimate_s.csv").is_file()
 
 
 def _csv_header(run_dir: Path) -> list[str]:

@@ -178,6 +178,7 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
             # ---- 2. AREntropyGAE: advantages centred by the current gains ρ_r, ρ_e; then one gain update
             #         (shifted: the critic runs once over the batch's distinct observations)
             data = estimator(data, update_gain=True)
+            estimated = time.perf_counter()
 
             # ---- 3. epochs × minibatches without replacement → AREAPOLoss → Adam with grad-norm clip
             #         (a step whose gradient is not finite is skipped; with algo.target_kl, the updates of this
@@ -211,7 +212,11 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
                 estimator,
                 frames=counters.frames,
                 frames_per_s=frames_per_s,
-                seconds={"collect": collected - iteration_start, "update": updated - collected},
+                seconds={
+                    "collect": collected - iteration_start,
+                    "estimate": estimated - collected,
+                    "update": updated - collected,
+                },
             )
             metrics.update(scheduled)  # the values this iteration ran with: train/lr, train/tau, env/p_trunc, ...
             is_last = counters.iteration >= total_iterations

@@ -66,7 +66,8 @@ def iteration_metrics(
     entropy reward, the mean pre-tanh policy σ, the number of finished episodes, the number of optimiser steps
     taken (``updates``) and skipped (``skipped_updates``: non-finite gradients), whether ``algo.target_kl`` stopped
     the epochs early (``kl_early_stop``: 0 or 1), and the wall time of each
-    phase (``seconds``: ``collect`` = the rollout, ``update`` = estimator + SGD) as ``time_<phase>_s``."""
+    phase (``seconds``: ``collect`` = the rollout, ``estimate`` = the estimator alone, ``update`` = estimator +
+    SGD) as ``time_<phase>_s``."""
     keys = estimator.tensor_keys
     batch = torch.stack(
         [
