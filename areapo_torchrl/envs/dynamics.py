@@ -509,24 +509,34 @@ def step_clipped(
     and both round the same (the constant is cast to the state's dtype first). Every entry goes through the
     same IEEE operations in the same order as the per-component formulas above, so the result does not
     depend on this layout bit for bit (``docs/env_speed.md``). Eager on small CPU batches, the same operations run
-    in numpy (:func:`_step_clipped_numpy`), again with the same bits.
+    in numpy on the tensors' memory (zero-copy; :func:`_runs_in_numpy`): a small batch is overhead-bound, and a
+    numpy operation costs about a third of a torch dispatch. The transcendental functions stay torch's
+    (:class:`_TorchTranscendentals`), so the bits are again the same (tested).
     """
     plant = _fold(p, state)
+    h = dt / substeps
+    sizes = (0.5 * h, h, 6.0)  # the stage step, the full step and the RK4 divisor
     if _runs_in_numpy(state, torque, plant):
-        return _step_clipped_numpy(state, torque, plant, dt, integrator, substeps)
-    tau1, tau2 = torque.unbind(-1)
+        dtype = np.dtype(str(state.dtype).removeprefix("torch."))
+        plant, sizes = _numpy_constants(plant, dtype), tuple(map(dtype.type, sizes))
+        x, u = np.moveaxis(state.detach().numpy(), -1, 0), torque.detach().numpy()
+        with np.errstate(all="ignore"):  # as torch: an overflow or 0/0 gives inf/nan silently (the env screens them)
+            x = _integrate_substeps(x, u[..., 0], u[..., 1], plant, sizes, integrator, substeps, np)
+        return torch.from_numpy(np.ascontiguousarray(np.moveaxis(x, 0, -1)))
+    if not torch.compiler.is_compiling():
+        plant, sizes = _tensor_constants(plant, state), _constants(sizes, state)
+    x = _integrate_substeps(state.movedim(-1, 0), *torque.unbind(-1), plant, sizes, integrator, substeps, torch)
+    return x.movedim(0, -1).contiguous()
+
+
+def _integrate_substeps(x, tau1, tau2, plant: _Folded, sizes, integrator: str, substeps: int, xp: ModuleType) -> Any:
+    """``substeps`` steps of the state rows ``x`` [4, *B] under one torque, scaled by a gain ≠ 1 once."""
     if not _is_one(plant.gain):
         tau1, tau2 = tau1 * plant.gain, tau2 * plant.gain
         plant = plant._replace(gain=1.0)
-    eager = not torch.compiler.is_compiling()
-    if eager:
-        plant = _tensor_constants(plant, state)
-    h = dt / substeps
-    half, full, six = _constants((0.5 * h, h, 6.0), state) if eager else (0.5 * h, h, 6.0)
-    x = state.movedim(-1, 0)
     for _ in range(substeps):
-        x = _integrate_rows(x, tau1, tau2, plant, half, full, six, integrator)
-    return x.movedim(0, -1).contiguous()
+        x = _integrate_rows(x, tau1, tau2, plant, *sizes, integrator, xp)
+    return x
 
 
 #: :func:`step_clipped` runs its arithmetic in numpy on CPU batches of up to this many envs (``state[..., 0]``
@@ -574,29 +584,6 @@ class _TorchTranscendentals:
         return torch.arctan(torch.from_numpy(a)).numpy()
 
 
-def _step_clipped_numpy(
-    state: torch.Tensor, torque: torch.Tensor, plant: _Folded, dt: float, integrator: str, substeps: int
-) -> torch.Tensor:
-    """:func:`step_clipped`'s arithmetic in numpy on the tensors' memory (zero-copy), the transcendental
-    functions by torch (:class:`_TorchTranscendentals`). A small batch is overhead-bound: a numpy operation costs
-    about a third of a torch dispatch. The same IEEE operations in the same order as the torch path: the same
-    bits (tested)."""
-    dtype = np.dtype(str(state.dtype).removeprefix("torch."))
-    u = torque.detach().numpy()
-    tau1, tau2 = u[..., 0], u[..., 1]
-    c = _numpy_constants(plant, dtype)
-    with np.errstate(all="ignore"):  # as torch: an overflow or 0/0 gives inf/nan silently (the env screens them)
-        if not _is_one(c.gain):
-            tau1, tau2 = tau1 * c.gain, tau2 * c.gain
-            c = c._replace(gain=1.0)
-        h = dt / substeps
-        half, full, six = dtype.type(0.5 * h), dtype.type(h), dtype.type(6.0)
-        x = np.moveaxis(state.detach().numpy(), -1, 0)
-        for _ in range(substeps):
-            x = _integrate_rows(x, tau1, tau2, c, half, full, six, integrator, np)
-        return torch.from_numpy(np.ascontiguousarray(np.moveaxis(x, 0, -1)))
-
-
 def _numpy_constants(c: _Folded, dtype: np.dtype) -> _Folded:
     """``c`` for the numpy path: floats as numpy scalars of ``dtype`` (cast first, as the torch path's 0-dim
     tensors), per-env tensors as numpy views; zeros and ones stay Python numbers (a term the plant lacks is
@@ -614,7 +601,7 @@ def _numpy_constants(c: _Folded, dtype: np.dtype) -> _Folded:
 
 def _integrate_rows(x, tau1, tau2, plant: _Folded, half, full, six, integrator: str, xp: ModuleType = torch) -> Any:
     """One RK4 (or Euler) step of the state rows ``x`` [4, *B]; returns the next rows [4, *B]. ``xp=numpy``:
-    ``x`` and the rest are numpy arrays (:func:`_step_clipped_numpy`)."""
+    ``x`` and the rest are numpy arrays (:func:`step_clipped`'s numpy path)."""
     stack, funcs = (np.stack, _TorchTranscendentals) if xp is np else (torch.stack, torch)
 
     def f(xs):  # ẋ at the rows xs, as rows
