@@ -276,6 +276,38 @@ def test_the_randomised_acrobot_experiment_is_the_hardware_one_randomised_from_4
     assert RunSchedules.from_config(cfg).values(48_000_000 - 8192)["env.randomization.scale"] == 0.0
 
 
+def test_the_28m_randomised_acrobot_experiment_is_the_randomised_one_on_a_compressed_schedule():
+    """``+experiment=acrobot_hardware_randomized_28m`` (the recipe of pretrained:acrobot-hardware-randomized): the
+    randomised acrobot recipe with the lr annealed over 8-18M, b = 1 and α = 1e-4 from 18M, half the robustness
+    ranges from 21M, 28M frames and a kept checkpoint every 1M; nothing else differs."""
+    preset = OmegaConf.to_container(compose_config(["+experiment=acrobot_hardware_randomized_28m"]), resolve=True)
+    spelled = OmegaConf.to_container(
+        compose_config(
+            [
+                "+experiment=acrobot_hardware_randomized",
+                "algo.total_frames=28000000",
+                "algo.lr.begin=8000000",
+                "algo.lr.until=18000000",
+                "env.reward.uptime_bonus.at=[18000000]",
+                "env.reward.alpha.at=[18000000]",
+                "env.randomization.scale.values=[0.0,0.5]",
+                "env.randomization.scale.at=[21000000]",
+                "checkpoint.interval_frames=1000000",
+            ]
+        ),
+        resolve=True,
+    )
+    assert preset.pop("run_name") == "acrobot_hardware_randomized_28m_seed0"
+    spelled.pop("run_name")
+    assert preset == spelled
+    cfg = validate_config(compose_config(["+experiment=acrobot_hardware_randomized_28m"]))
+    schedules = RunSchedules.from_config(cfg)
+    assert schedules.values(21_000_000 - 8192)["env.randomization.scale"] == 0.0
+    assert schedules.values(21_000_000)["env.randomization.scale"] == 0.5
+    assert schedules.values(18_000_000)["env.reward.uptime_bonus"] == 1.0
+    assert schedules.values(18_000_000)["algo.lr"] == pytest.approx(5e-5)
+
+
 def test_env_compile_dynamics_reaches_the_training_env():
     cfg = validate_config(compose_config(["+experiment=acrobot_hardware", "env.compile_dynamics=true"]))
     assert env_kwargs(cfg)["compile_dynamics"] is True
