@@ -229,22 +229,27 @@ HARDWARE_EXPERIMENT_SCHEDULES = {
 }
 
 
+def assert_preset_is_spelled(name: str, spelled: list[str]) -> dict:
+    """``+experiment=<name>`` composes to the same config as the overrides ``spelled``, but for its run name
+    (``<name>_seed0``); returns the preset's config."""
+    preset = OmegaConf.to_container(compose_config([f"+experiment={name}"]), resolve=True)
+    composed = OmegaConf.to_container(compose_config(spelled), resolve=True)
+    assert preset.pop("run_name") == f"{name}_seed0"
+    composed.pop("run_name")
+    assert preset == composed
+    return preset
+
+
 @pytest.mark.parametrize("robot", ["acrobot", "pendubot"])
 def test_the_one_command_hardware_experiment_is_the_three_presets_with_the_hardware_evaluation(robot):
     """The preset is the robot, env and algo presets with the hardware evaluation, its schedules, and kept
     checkpoints (which recipes/select_checkpoint.py chooses among)."""
-    preset = OmegaConf.to_container(compose_config([f"+experiment={robot}_hardware"]), resolve=True)
-    spelled = OmegaConf.to_container(
-        compose_config(
-            [f"robot={robot}", "env=hardware2025", "algo=hardware2025", "eval.protocol=hardware_2025",
-             "checkpoint.keep=true"]
-            + HARDWARE_EXPERIMENT_SCHEDULES[robot]
-        ),
-        resolve=True,
+    preset = assert_preset_is_spelled(
+        f"{robot}_hardware",
+        [f"robot={robot}", "env=hardware2025", "algo=hardware2025", "eval.protocol=hardware_2025",
+         "checkpoint.keep=true"]
+        + HARDWARE_EXPERIMENT_SCHEDULES[robot],
     )
-    assert preset.pop("run_name") == f"{robot}_hardware_seed0"
-    spelled.pop("run_name")
-    assert preset == spelled
     annealed = {"kind": "cosine", "start": 5e-4, "end": 5e-5, "begin": 20_000_000, "until": 40_000_000}
     assert preset["algo"]["lr"] == annealed
     assert preset["algo"]["total_frames"] == {"acrobot": 48_000_000, "pendubot": 56_000_000}[robot]
@@ -255,21 +260,15 @@ def test_the_randomised_acrobot_experiment_is_the_hardware_one_randomised_from_4
     """``+experiment=acrobot_hardware_randomized``: the acrobot hardware recipe to 60M frames, with the robustness
     ranges switched on at 48M (docs/hardware_stage.md#randomisation-from-a-frame-on); nothing else differs."""
     switch = "{kind:steps,values:[0.0,1.0],at:[48000000]}"
-    preset = OmegaConf.to_container(compose_config(["+experiment=acrobot_hardware_randomized"]), resolve=True)
-    spelled = OmegaConf.to_container(
-        compose_config(
-            [
-                "+experiment=acrobot_hardware",
-                "algo.total_frames=60000000",
-                "env.randomization.preset=robustness_2025",
-                f"env.randomization.scale={switch}",
-            ]
-        ),
-        resolve=True,
+    assert_preset_is_spelled(
+        "acrobot_hardware_randomized",
+        [
+            "+experiment=acrobot_hardware",
+            "algo.total_frames=60000000",
+            "env.randomization.preset=robustness_2025",
+            f"env.randomization.scale={switch}",
+        ],
     )
-    assert preset.pop("run_name") == "acrobot_hardware_randomized_seed0"
-    spelled.pop("run_name")
-    assert preset == spelled
     cfg = validate_config(compose_config(["+experiment=acrobot_hardware_randomized"]))
     assert env_kwargs(cfg)["randomization"]["preset"] == "robustness_2025"
     assert env_kwargs(cfg)["randomization_scale"] == 1.0  # built with the transform; nominal plants until 48M
@@ -280,26 +279,20 @@ def test_the_28m_randomised_acrobot_experiment_is_the_randomised_one_on_a_compre
     """``+experiment=acrobot_hardware_randomized_28m`` (the recipe of pretrained:acrobot-hardware-randomized): the
     randomised acrobot recipe with the lr annealed over 8-18M, b = 1 and α = 1e-4 from 18M, half the robustness
     ranges from 21M, 28M frames and a kept checkpoint every 1M; nothing else differs."""
-    preset = OmegaConf.to_container(compose_config(["+experiment=acrobot_hardware_randomized_28m"]), resolve=True)
-    spelled = OmegaConf.to_container(
-        compose_config(
-            [
-                "+experiment=acrobot_hardware_randomized",
-                "algo.total_frames=28000000",
-                "algo.lr.begin=8000000",
-                "algo.lr.until=18000000",
-                "env.reward.uptime_bonus.at=[18000000]",
-                "env.reward.alpha.at=[18000000]",
-                "env.randomization.scale.values=[0.0,0.5]",
-                "env.randomization.scale.at=[21000000]",
-                "checkpoint.interval_frames=1000000",
-            ]
-        ),
-        resolve=True,
+    assert_preset_is_spelled(
+        "acrobot_hardware_randomized_28m",
+        [
+            "+experiment=acrobot_hardware_randomized",
+            "algo.total_frames=28000000",
+            "algo.lr.begin=8000000",
+            "algo.lr.until=18000000",
+            "env.reward.uptime_bonus.at=[18000000]",
+            "env.reward.alpha.at=[18000000]",
+            "env.randomization.scale.values=[0.0,0.5]",
+            "env.randomization.scale.at=[21000000]",
+            "checkpoint.interval_frames=1000000",
+        ],
     )
-    assert preset.pop("run_name") == "acrobot_hardware_randomized_28m_seed0"
-    spelled.pop("run_name")
-    assert preset == spelled
     cfg = validate_config(compose_config(["+experiment=acrobot_hardware_randomized_28m"]))
     schedules = RunSchedules.from_config(cfg)
     assert schedules.values(21_000_000 - 8192)["env.randomization.scale"] == 0.0
