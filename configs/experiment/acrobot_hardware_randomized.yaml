@@ -1,6 +1,7 @@
 # @package _global_
-# The recipe of pretrained:acrobot-hardware-randomized (its 54M checkpoint, seed 0; docs/hardware_stage.md, "The
-# randomised acrobot in one command"): the acrobot hardware recipe (+experiment=acrobot_hardware, 48M
+# The recipe of the 54M file shipped as pretrained:acrobot-hardware-randomized until the 28M run replaced it (seed 0;
+# docs/hardware_stage.md, "The randomised acrobot in one command"; the shipped file now comes from
+# +experiment=acrobot_hardware_randomized_28m): the acrobot hardware recipe (+experiment=acrobot_hardware, 48M
 # frames), then 12M frames on plants drawn at every reset from the robustness evaluation's ranges (each parameter
 # ±20 %, Coulomb friction ×0.5-2), in one run. Checkpoints are chosen on the hardware protocol (nominal plant).
 #   python recipes/train.py +experiment=acrobot_hardware_randomized seed=0 device.num_threads=1 \
