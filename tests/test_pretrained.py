@@ -66,9 +66,9 @@ HARDWARE_LIMITS = {"acrobot": [0.5, 6.0], "pendubot": [6.0, 0.5]}
     [("acrobot", "acrobot-hardware"), ("pendubot", "pendubot-hardware"), ("acrobot", "acrobot-hardware-randomized")],
 )
 def test_shipped_hardware_policy_drives_both_joints_and_reproduces_its_hardware_scores(robot, name):
-    """``pretrained:<robot>-hardware`` (and the randomised acrobot fine-tune): a two-output bundle (the passive joint's
-    motor up to 0.5 N m) trained on the hardware plant; its file records the hardware-protocol scores of seeds 0-9,
-    and seeds 0-1 reproduce them."""
+    """``pretrained:<robot>-hardware`` (and ``pretrained:acrobot-hardware-randomized``): a two-output bundle (the
+    passive joint's motor up to 0.5 N m) trained on the hardware plant; its file records the hardware-protocol scores
+    of seeds 0-9, and seeds 0-1 reproduce them."""
     if name not in available_pretrained():
         pytest.skip(f"no pretrained:{name} policy is shipped yet")
     shipped = torch.load(controllers.PRETRAINED_DIR / f"{name}.pt", map_location="cpu", weights_only=True)
