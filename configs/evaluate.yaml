@@ -1,5 +1,5 @@
 # Evaluate a controller under the AI Olympics 2025 protocol (recipes/evaluate.py, areapo_torchrl.evaluation).
-#   python recipes/evaluate.py robot=acrobot policy=<spec> seeds=[0,1,2] schedule=official output=results.json
+#   python recipes/evaluate.py robot=acrobot policy=<spec> seeds=[0,1,2] schedule=official output=results/acrobot.json
 defaults:
   - robot: acrobot             # the shared robot group (configs/robot/): robot=acrobot | robot=pendubot
   - evaluation_backend: default  # backend: local | ray, and ray.* (configs/evaluation_backend/default.yaml)
@@ -16,7 +16,8 @@ protocol: sim_2025             # sim_2025 | hardware_2025
 duration: 60.0                 # simulated seconds per trial (the resets stay where the 60 s protocol puts them)
 device: cpu                    # cpu | cuda | null
 threads: null                  # torch intra-op threads (null: torch's default)
-output: results.json           # relative to the current directory; plots are saved next to it
+output: outputs/evaluate/${robot.name}_${protocol}.json   # relative to the current directory (outputs/ is git-ignored);
+                               #   plots are saved next to it
 progress: true                 # tqdm bar: simulated seconds per second and the running score
 plots:
   enabled: true                # <output stem>_timeseries.png (best trial) and <output stem>_scores.png

@@ -25,7 +25,8 @@ perturbations:                 # factors on the nominal values; one at a time at
   n_random: 0                  # extra plants with every parameter, friction, gain and delay drawn at once
   seed: 0                      # ... from numpy default_rng(seed): the set is fixed
 threads: 1                     # torch intra-op threads (null: torch's default)
-output: robustness.json        # also <stem>.csv (one row per trial), <stem>.png (score vs perturbation), <stem>.md (table)
+output: outputs/robustness/${robot.name}.json   # relative to the current directory (outputs/ is git-ignored);
+                               # also <stem>.csv (one row per trial), <stem>.png (score vs perturbation), <stem>.md (table)
 progress: true                 # tqdm bar per policy
 
 hydra:

@@ -30,7 +30,8 @@ levels:                        # the default thresholds
 duration: null                 # simulated seconds per trial; null = the protocol's 60 s
 device: cpu                    # cpu | cuda
 threads: 1                     # torch intra-op threads (null: torch's default)
-output: seed_study.json        # everything; also <stem>.md (the README table) and <stem>.png (all learning curves)
+output: outputs/seed_study/${robot.name}.json   # relative to the current directory (outputs/ is git-ignored);
+                               # everything; also <stem>.md (the README table) and <stem>.png (all learning curves)
 progress: true                 # tqdm bar per evaluation
 
 hydra:

@@ -1,6 +1,6 @@
 """Evaluate a controller under the AI Olympics 2025 (ICRA) protocol and save JSON, a table and plots.
 
-    python recipes/evaluate.py robot=acrobot policy=<spec> seeds=[0,1,2] schedule=official output=results.json
+    python recipes/evaluate.py robot=acrobot policy=<spec> seeds=[0,1,2] schedule=official output=results/acrobot.json
     python recipes/evaluate.py robot=acrobot policy=<spec> seeds=1000 backend=ray   # the seeds sharded over Ray
 
 ``policy`` is ``zero``, ``lqr``, ``pretrained:<robot>``, a released ``*.npz`` policy or a checkpoint holding a policy

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from hydra import compose, initialize_config_dir
 from hydra.errors import MissingConfigException
 from hydra_recipe import run_hydra_recipe
 
@@ -46,6 +47,24 @@ def test_recipe_end_to_end(reference_dir, tmp_path):
         assert (tmp_path / "out" / name).stat().st_size > 1000, name
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no outputs/, .hydra/ or log files
     assert "mean" in done.stdout and "score" in done.stdout and "recovery" in done.stdout
+
+
+@pytest.mark.parametrize(
+    "recipe, overrides, expected",
+    [
+        ("evaluate", [], "outputs/evaluate/acrobot_sim_2025.json"),
+        ("evaluate", ["robot=pendubot", "protocol=hardware_2025"], "outputs/evaluate/pendubot_hardware_2025.json"),
+        ("robustness", ["robot=pendubot"], "outputs/robustness/pendubot.json"),
+        ("seed_study", ["runs=[a]"], "outputs/seed_study/acrobot.json"),
+    ],
+)
+def test_default_outputs_land_in_the_git_ignored_outputs_folder(recipe, overrides, expected):
+    """Run from the checkout without ``output=``, the scoring recipes write under ``outputs/`` (as train.py does),
+    one file per robot (and protocol), not ``results.json`` beside the sources."""
+    with initialize_config_dir(version_base=None, config_dir=str(PROJECT_ROOT / "configs")):
+        cfg = compose(recipe, overrides=overrides)
+    assert cfg.output == expected
+    assert "outputs/" in (PROJECT_ROOT / ".gitignore").read_text().split()
 
 
 def test_unknown_robot_is_named_with_the_robots_there_are():
