@@ -25,6 +25,10 @@ Measures, at batch 1, 64, 4096 and 65536, float32 and float64, eager and compile
 * ``dist-off`` / ``dist-on`` (eager, float32, batch 64 and 4096): the training env at p_trunc 0.01 without and with
   disturbance resets (``disturbance_reset=0.5``, ``sim_2025``'s push), measured alternately;
   ``disturbance_over_off_b{B}`` = step time with them / without;
+* ``burst-eager`` / ``burst-compiled`` (float32, 1 and 4 rows): one ``hardware_2025`` disturbance burst (1 s of the
+  reset PID: 100 control steps of the hardware plant's 5 substeps at 0.01 s), :func:`disturbance_burst` eager and
+  with ``compile=True`` (what ``compile_dynamics=True`` runs); seconds per burst, the compile time of the first
+  calls, and ``burst_eager_over_compiled_r{R}`` = eager time / compiled time;
 * ``plant-torch`` / ``plant-numpy`` (eager, float32, batch 64 and 4096): the training env, the hardware env (5
   substeps) and the training env with disturbance resets, with the plant step's arithmetic in torch
   (``dynamics.NUMPY_MAX_ROWS = 0``) and in numpy (the default on CPU), measured alternately;
@@ -49,6 +53,7 @@ step time that the torchrl floor takes, from the alternating ``env / floor`` row
     python benchmarks/env_throughput.py --floor-only [--no-compile]   # only the env / torchrl-floor rows
     python benchmarks/env_throughput.py --disturbance-only   # only the dist-off / dist-on rows
     python benchmarks/env_throughput.py --numpy-path-only    # only the plant-torch / plant-numpy rows
+    python benchmarks/env_throughput.py --burst-only         # only the burst-eager / burst-compiled rows
 """
 
 from __future__ import annotations
@@ -70,7 +75,7 @@ from areapo_torchrl.envs import PlantParams, dynamics, make_training_env
 from areapo_torchrl.envs.double_pendulum import ACTUATED_JOINTS
 from areapo_torchrl.envs.dynamics import step
 from areapo_torchrl.evaluation import get_protocol
-from areapo_torchrl.transforms import P_TRUNC_ICRA2025
+from areapo_torchrl.transforms import P_TRUNC_ICRA2025, disturbance_burst
 
 DT = 0.01  # the training step
 DTYPES = {"f32": torch.float32, "f64": torch.float64}
@@ -349,6 +354,33 @@ def report_disturbance(robot: str, repeats: int, results: dict) -> None:
         print(f"{'':<16}{batch:>7} disturbance resets p = 0.5 / none, step time {off / on:.3f}", flush=True)
 
 
+def report_burst(repeats: int, results: dict) -> None:
+    """The burst-eager / burst-compiled rows: one ``hardware_2025`` disturbance burst on the hardware plant (float32,
+    at 1 and 4 rows), eager and compiled, medians over ``repeats``; the compiled kernel's first calls (its compile
+    time, reported) are not in the median."""
+    plant = PlantParams.from_preset("design_C.1/model_1.0")
+    gains, n_steps = get_protocol("hardware_2025").reset_push().at(DT)
+
+    def burst(rows: int, compile: bool) -> float:
+        state, target = torch.zeros(rows, 4), torch.full((rows, 2), 2.0)  # from hanging at rest towards q* = (2, 2)
+        start = time.perf_counter()
+        disturbance_burst(state, target, plant, plant, gains, DT, n_steps, "rk4", 5, compile=compile)
+        return time.perf_counter() - start
+
+    for rows in (1, 4):
+        first = burst(rows, True)
+        eager = statistics.median(burst(rows, False) for _ in range(repeats))
+        compiled = statistics.median(burst(rows, True) for _ in range(repeats))
+        results[f"burst_eager_s_r{rows}"], results[f"burst_compiled_s_r{rows}"] = eager, compiled
+        results[f"burst_eager_over_compiled_r{rows}"] = eager / compiled
+        print(f"{'burst-eager':<16}{rows:>7} {'f32':>5} {'eager':>9} {eager * 1e3:>12.1f} ms   hardware_2025 push")
+        print(
+            f"{'burst-compiled':<16}{rows:>7} {'f32':>5} {'compiled':>9} {compiled * 1e3:>12.1f} ms   "
+            f"(first call {first:.1f} s), eager / compiled {eager / compiled:.1f}",
+            flush=True,
+        )
+
+
 def report_numpy_path(robot: str, repeats: int, results: dict) -> None:
     """The plant-torch / plant-numpy rows (float32, eager): the training env (ICRA plant), the hardware env (model
     1.0, 5 substeps) and the training env with disturbance resets (p_trunc 0.01, p = 0.5: a 20-step burst on the
@@ -396,6 +428,7 @@ def main() -> None:
     parser.add_argument("--floor-only", action="store_true", help="only the env / torchrl-floor rows (batch 64, 4096)")
     parser.add_argument("--disturbance-only", action="store_true", help="only the dist-off / dist-on rows")
     parser.add_argument("--numpy-path-only", action="store_true", help="only the plant-torch / plant-numpy rows")
+    parser.add_argument("--burst-only", action="store_true", help="only the burst-eager / burst-compiled rows")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     repeats = args.repeats or (3 if args.quick else 5)
@@ -425,6 +458,10 @@ def main() -> None:
         return
     if args.numpy_path_only:
         report_numpy_path(args.robot, repeats, results)
+        print(json.dumps({**results, "threads": torch.get_num_threads(), "repeats": repeats}))
+        return
+    if args.burst_only:
+        report_burst(repeats, results)
         print(json.dumps({**results, "threads": torch.get_num_threads(), "repeats": repeats}))
         return
     base = numpy_baseline(plant, 300 if args.quick else 1000, repeats)
@@ -462,6 +499,8 @@ def main() -> None:
     report_randomization(args.robot, repeats, results)
     report_disturbance(args.robot, repeats, results)
     report_numpy_path(args.robot, repeats, results)
+    if not args.no_compile:
+        report_burst(repeats, results)
     results["threads"] = torch.get_num_threads()
     results["repeats"] = repeats
     print(json.dumps(results))

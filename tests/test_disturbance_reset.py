@@ -176,6 +176,27 @@ def test_per_env_plants_push_with_the_ended_episode_plant():
     assert (nominal - expected).abs().max() > 1e-3  # the ended plant, not the nominal one
 
 
+def test_compiled_burst_equals_the_eager_burst_to_round_off():
+    push = get_protocol("hardware_2025").reset_push()
+    gains, _ = push.at(0.01)
+    x0, target = _states(3).float(), _targets(3).float()
+    per_env = PlantBatch.nominal(PLANT, (3,), dtype=torch.float32)
+    per_env.values[:, :2] *= torch.tensor([[0.9], [1.0], [1.1]])  # m1, m2 per row
+    for plant in (PLANT, per_env):
+        eager = disturbance_burst(x0, target, plant, PLANT, gains, 0.01, 6)
+        compiled = disturbance_burst(x0, target, plant, PLANT, gains, 0.01, 6, compile=True)
+        torch.testing.assert_close(compiled, eager, rtol=1e-5, atol=1e-5)
+        assert not torch.equal(eager, x0)  # it moved
+
+
+def test_compile_dynamics_compiles_the_burst_too():
+    push = get_protocol("sim_2025").reset_push()
+    for compiled in (False, True):
+        env = make_training_env("acrobot", 2, compile_dynamics=compiled, disturbance_reset=0.5, disturbance_push=push)
+        (reset,) = (t for t in env.transform if isinstance(t, DisturbanceReset))
+        assert reset.compile is compiled
+
+
 def test_bad_arguments_name_the_value():
     base = DoublePendulumEnv("acrobot", dt=0.01, batch_size=[2])
     push = SIM.reset_push()

@@ -98,7 +98,7 @@ def make_training_env(
     five times the 0.002 s evaluation step that a bare :class:`DoublePendulumEnv` defaults to (the simulator's rate),
     as the policy acts at 100 Hz in training. ``substeps`` n integrates each step as n steps of dt/n (the hardware
     plant: dt 0.01, n = 5; see :class:`DoublePendulumEnv`). ``compile_dynamics=True`` runs the plant step as one
-    compiled kernel.
+    compiled kernel, and each control step of a disturbance reset's burst too.
     ``passive_torque_limit`` τ_p > 0 gives one action per joint (the passive joint's motor up to τ_p N m; see
     :class:`DoublePendulumEnv`), 0 one action on the actuated joint. ``randomization`` is a preset name of
     :data:`~areapo_torchrl.transforms.RANDOMIZATION_PRESETS` or ``{field: (low, high) factor range}`` (with an
@@ -167,7 +167,13 @@ def make_training_env(
             )
         transforms.append(
             DisturbanceReset(
-                base.plant, base.dt, disturbance_push, disturbance_reset, integrator=integrator, substeps=substeps
+                base.plant,
+                base.dt,
+                disturbance_push,
+                disturbance_reset,
+                integrator=integrator,
+                substeps=substeps,
+                compile=compile_dynamics,
             )
         )
     noisy = bool(noise.std.any())

@@ -20,7 +20,9 @@ history (the protocol keeps one per trial, so its first step of each reset has a
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -40,7 +42,7 @@ from areapo_torchrl.envs.dynamics import (
 from areapo_torchrl.point_pid import PIDGains, point_pid_torque
 from areapo_torchrl.transforms._common import RandomTransformMixin, partial_reset_rows
 
-__all__ = ["DisturbanceReset", "ResetPush", "check_disturbance_probability", "disturbance_burst"]
+__all__ = ["DisturbanceReset", "ResetPush", "burst_step", "check_disturbance_probability", "disturbance_burst"]
 
 
 @dataclass(frozen=True)
@@ -76,6 +78,38 @@ def check_disturbance_probability(p: float, name: str = "probability") -> float:
     return float(p)
 
 
+def burst_step(
+    state: torch.Tensor,
+    error_sum: torch.Tensor,
+    previous_error: torch.Tensor,
+    target: torch.Tensor,
+    has_derivative: torch.Tensor,
+    plant: Plant,
+    compensation_plant: PlantParams,
+    gains: PIDGains,
+    dt: float,
+    integrator: str,
+    substeps: int,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """One control step of the reset controller, pure: ``e = q* − q``, ``Σe += e``,
+    ``x' = step(x, clip(clip(P + I + D, ±u_pid) − G(q), ±τ_max))``; returns (x', Σe, e) for the next step.
+    ``has_derivative`` is a 0-dim bool tensor (a tensor, not a Python bool, so that a compiled step is one kernel for
+    both values): whether ``D`` exists yet, i.e. the step has two earlier ones."""
+    q = state[..., :2]
+    error = target - q
+    error_sum = error_sum + error
+    pid = point_pid_torque(error, error_sum, previous_error, has_derivative.expand(error.shape[:-1]), gains)
+    torque = clip_torque(pid - gravity_vector(q, compensation_plant), plant)
+    return step_clipped(state, torque, plant, dt, integrator, substeps), error_sum, error  # `step` minus its checks
+
+
+@functools.cache
+def _compiled_burst_step() -> Callable[..., tuple[torch.Tensor, torch.Tensor, torch.Tensor]]:
+    # dynamo specialises it per plant, gains, dt, integrator and dtype, and goes shape-generic
+    # after the second row count it sees
+    return torch.compile(burst_step)
+
+
 def disturbance_burst(
     state: torch.Tensor,
     target: torch.Tensor,
@@ -86,12 +120,18 @@ def disturbance_burst(
     n_steps: int,
     integrator: str = "rk4",
     substeps: int = 1,
+    *,
+    compile: bool = False,
 ) -> torch.Tensor:
     """The states [..., 4] after ``n_steps`` control steps of dt under the reset PID towards ``target`` [..., 2]
     with gravity compensation (module docstring), from ``state`` [..., 4] and a fresh PID history.
 
     ``plant`` integrates (one plant or a :class:`PlantBatch` per row); ``compensation_plant`` gives ``G(q)`` (the
     protocol compensates with its nominal model); ``gains.dt`` is the PID's own dt as it runs at this dt.
+    ``compile=True`` runs each control step (:func:`burst_step`) as one ``torch.compile``-d kernel: the same maths,
+    fused, so equal to the eager burst to round-off, not bit for bit; the first call of each plant and shape
+    compiles for some seconds. At a few rows an eager step is overhead-bound (the hardware plant's 5 substeps cost
+    about 2 ms), so the compiled kernel pays for itself within one 1 s burst (``benchmarks/env_throughput.py``).
     """
     check_integration(dt, integrator, substeps)
     if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 0:
@@ -100,18 +140,25 @@ def disturbance_burst(
         raise ValueError(
             f"state must be [..., 4] and target [..., 2] alike, got {tuple(state.shape)} and {tuple(target.shape)}"
         )
+    run = _compiled_burst_step() if compile else burst_step
     x = state
     error_sum = torch.zeros_like(target)
     previous_error = torch.zeros_like(target)
+    flags = [torch.tensor(flag, device=state.device) for flag in (False, True)]
     for k in range(n_steps):
-        q = x[..., :2]
-        error = target - q
-        error_sum = error_sum + error
-        has_derivative = torch.full(error.shape[:-1], k >= 2, dtype=torch.bool, device=error.device)
-        pid = point_pid_torque(error, error_sum, previous_error, has_derivative, gains)
-        torque = clip_torque(pid - gravity_vector(q, compensation_plant), plant)
-        x = step_clipped(x, torque, plant, dt, integrator, substeps)  # `step` without its per-call checks
-        previous_error = error
+        x, error_sum, previous_error = run(
+            x,
+            error_sum,
+            previous_error,
+            target,
+            flags[k >= 2],
+            plant,
+            compensation_plant,
+            gains,
+            dt,
+            integrator,
+            substeps,
+        )
     return x
 
 
@@ -127,6 +174,8 @@ class DisturbanceReset(RandomTransformMixin, Transform):
             (:mod:`areapo_torchrl.evaluation.protocol`): its PID gains and limits, for its duration.
         probability: p ∈ [0, 1]; 0 draws nothing (the env is that without this transform, draw for draw).
         integrator, substeps: the base env's integration (:class:`~areapo_torchrl.envs.DoublePendulumEnv`).
+        compile: run the burst's control steps as a ``torch.compile``-d kernel (:func:`disturbance_burst`), e.g.
+            with the env's ``compile_dynamics``.
         state_key: the env's state entry; plant_params_key: its per-env plant parameters, if any.
         seed / generator: the transform's own random stream; without either it draws from its base env's
             ``generator`` (reseeded by ``env.set_seed``), else from torch's global RNG.
@@ -162,6 +211,7 @@ class DisturbanceReset(RandomTransformMixin, Transform):
         *,
         integrator: str = "rk4",
         substeps: int = 1,
+        compile: bool = False,
         state_key: NestedKey = "state",
         plant_params_key: NestedKey = "plant_params",
         seed: int | None = None,
@@ -174,6 +224,7 @@ class DisturbanceReset(RandomTransformMixin, Transform):
         if not isinstance(push, ResetPush):
             raise TypeError(f"push must be a ResetPush (e.g. Protocol.reset_push()), got {type(push).__name__}")
         self.plant, self.dt, self.integrator, self.substeps = plant, float(dt), integrator, substeps
+        self.compile = bool(compile)
         self.push = push
         self.gains, self.n_steps = push.at(self.dt)
         self.set_probability(probability)
@@ -221,6 +272,7 @@ class DisturbanceReset(RandomTransformMixin, Transform):
             self.n_steps,
             self.integrator,
             self.substeps,
+            compile=self.compile,
         )
         finite = torch.isfinite(pushed).all(-1)
         state = fresh.reshape(-1, 4).clone()
@@ -234,5 +286,5 @@ class DisturbanceReset(RandomTransformMixin, Transform):
     def __repr__(self) -> str:
         return (
             f"{type(self).__name__}(probability={self.probability}, gains={self.gains}, n_steps={self.n_steps}, "
-            f"dt={self.dt})"
+            f"dt={self.dt}, compile={self.compile})"
         )
