@@ -444,26 +444,18 @@ def main() -> None:
         f"dt={DT}, median of {repeats}"
     )
     results: dict[str, float | str | int] = {}
-    if args.randomization_only:
-        report_randomization(args.robot, repeats, results)
-        print(json.dumps({**results, "threads": torch.get_num_threads(), "repeats": repeats}))
-        return
-    if args.floor_only:
-        report_floor_shares(args.robot, modes, repeats, results)
-        print(json.dumps({**results, "threads": torch.get_num_threads(), "repeats": repeats}))
-        return
-    if args.disturbance_only:
-        report_disturbance(args.robot, repeats, results)
-        print(json.dumps({**results, "threads": torch.get_num_threads(), "repeats": repeats}))
-        return
-    if args.numpy_path_only:
-        report_numpy_path(args.robot, repeats, results)
-        print(json.dumps({**results, "threads": torch.get_num_threads(), "repeats": repeats}))
-        return
-    if args.burst_only:
-        report_burst(repeats, results)
-        print(json.dumps({**results, "threads": torch.get_num_threads(), "repeats": repeats}))
-        return
+    only = {  # --<name>-only: that report alone
+        "randomization_only": lambda: report_randomization(args.robot, repeats, results),
+        "floor_only": lambda: report_floor_shares(args.robot, modes, repeats, results),
+        "disturbance_only": lambda: report_disturbance(args.robot, repeats, results),
+        "numpy_path_only": lambda: report_numpy_path(args.robot, repeats, results),
+        "burst_only": lambda: report_burst(repeats, results),
+    }
+    for flag, report in only.items():
+        if getattr(args, flag):
+            report()
+            print(json.dumps({**results, "threads": torch.get_num_threads(), "repeats": repeats}))
+            return
     base = numpy_baseline(plant, 300 if args.quick else 1000, repeats)
     results["baseline_steps_per_s"] = base
     print(f"{'baseline numpy RK4, 1 trajectory':<44} {base:>14,.0f} steps/s")

@@ -130,8 +130,9 @@ def disturbance_burst(
     protocol compensates with its nominal model); ``gains.dt`` is the PID's own dt as it runs at this dt.
     ``compile=True`` runs each control step (:func:`burst_step`) as one ``torch.compile``-d kernel: the same maths,
     fused, so equal to the eager burst to round-off, not bit for bit; the first call of each plant and shape
-    compiles for some seconds. At a few rows an eager step is overhead-bound (the hardware plant's 5 substeps cost
-    about 2 ms), so the compiled kernel pays for itself within one 1 s burst (``benchmarks/env_throughput.py``).
+    compiles (about 45 s on a cold cache, once per process). At a few rows an eager step is overhead-bound (the
+    hardware plant's 5 substeps cost about 2 ms), so a compiled 1 s hardware burst runs 13–21× faster and the
+    compile pays off after a few hundred bursts (``benchmarks/env_throughput.py --burst-only``).
     """
     check_integration(dt, integrator, substeps)
     if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 0:
