@@ -71,6 +71,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs import Compose, EnvBase, Transform, TransformedEnv
 
+from areapo_torchrl.compile_once import compile_once
 from areapo_torchrl.envs import PlantParams, dynamics, make_training_env
 from areapo_torchrl.envs.double_pendulum import ACTUATED_JOINTS
 from areapo_torchrl.envs.dynamics import step
@@ -131,15 +132,9 @@ def numpy_baseline(plant: PlantParams, steps: int, repeats: int) -> float:
 
 
 # -------------------------------------------------------------------------------------------- kernel
-@functools.cache
-def compiled_step() -> Callable[..., torch.Tensor]:
-    return torch.compile(step)
-
-
-@functools.cache
-def compiled_step_of_columns() -> Callable[..., torch.Tensor]:
-    """``dynamics.step`` compiled for column-major inputs [4, B], [2, B] (what ``compile_dynamics`` runs)."""
-    return torch.compile(lambda state_t, torque_t, plant, dt: step(state_t.T, torque_t.T, plant, dt))
+def step_of_columns(state_t: torch.Tensor, torque_t: torch.Tensor, plant: PlantParams, dt: float) -> torch.Tensor:
+    """``dynamics.step`` on column-major inputs [4, B], [2, B] (what ``compile_dynamics`` runs, compiled)."""
+    return step(state_t.T, torque_t.T, plant, dt)
 
 
 def kernel_rate(
@@ -154,13 +149,13 @@ def kernel_rate(
     state = torch.randn(batch, 4, generator=gen, dtype=dtype)
     torque = torch.rand(batch, 2, generator=gen, dtype=dtype) * 16 - 8
     if column_major:
-        kernel = compiled_step_of_columns()
+        kernel = compile_once(step_of_columns)
 
         def fn(x: torch.Tensor, u: torch.Tensor, p: PlantParams, dt: float) -> torch.Tensor:
             return kernel(x.T.contiguous(), u.T.contiguous(), p, dt)
 
     else:
-        fn = compiled_step() if compiled else step
+        fn = compile_once(step) if compiled else step
     for _ in range(3):
         fn(state, torque, plant, DT)
     calls = max(3, min(200, 400_000 // batch))

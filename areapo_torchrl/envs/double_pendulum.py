@@ -20,9 +20,8 @@ The base reward is 0: the task reward is a transform
 
 from __future__ import annotations
 
-import functools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Literal
 
 import torch
@@ -30,6 +29,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from areapo_torchrl.compile_once import compile_once
 from areapo_torchrl.envs.dynamics import (
     PLANT_VECTOR_FIELDS,
     Plant,
@@ -161,13 +161,6 @@ def _advance_columns(
     return advance(state, action, action_to_torque, plant, dt, integrator, substeps)
 
 
-@functools.cache
-def _compiled_advance_columns() -> Callable[..., tuple[torch.Tensor, torch.Tensor, torch.Tensor]]:
-    # one compiled function for all envs; dynamo specialises it per plant, dt, integrator and dtype (and, after
-    # the second batch shape it sees, compiles a shape-generic kernel)
-    return torch.compile(_advance_columns)
-
-
 def compiled_advance(
     state: torch.Tensor,
     action: torch.Tensor,
@@ -185,7 +178,7 @@ def compiled_advance(
     ``[..., 4]`` as from :func:`advance`.
     """
     columns = (state.movedim(-1, 0).contiguous(), action.movedim(-1, 0).contiguous())
-    return _compiled_advance_columns()(*columns, action_to_torque, plant, dt, integrator, substeps)
+    return compile_once(_advance_columns)(*columns, action_to_torque, plant, dt, integrator, substeps)
 
 
 def _check_choice(name: str, value: object, allowed: Sequence[str]) -> None:

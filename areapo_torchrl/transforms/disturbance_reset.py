@@ -20,9 +20,7 @@ history (the protocol keeps one per trial, so its first step of each reset has a
 
 from __future__ import annotations
 
-import functools
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -30,6 +28,7 @@ from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 from torchrl.envs import Transform
 
+from areapo_torchrl.compile_once import compile_once
 from areapo_torchrl.envs.dynamics import (
     Plant,
     PlantBatch,
@@ -103,13 +102,6 @@ def burst_step(
     return step_clipped(state, torque, plant, dt, integrator, substeps), error_sum, error  # `step` minus its checks
 
 
-@functools.cache
-def _compiled_burst_step() -> Callable[..., tuple[torch.Tensor, torch.Tensor, torch.Tensor]]:
-    # dynamo specialises it per plant, gains, dt, integrator and dtype, and goes shape-generic
-    # after the second row count it sees
-    return torch.compile(burst_step)
-
-
 def disturbance_burst(
     state: torch.Tensor,
     target: torch.Tensor,
@@ -141,7 +133,7 @@ def disturbance_burst(
         raise ValueError(
             f"state must be [..., 4] and target [..., 2] alike, got {tuple(state.shape)} and {tuple(target.shape)}"
         )
-    run = _compiled_burst_step() if compile else burst_step
+    run = compile_once(burst_step) if compile else burst_step
     x = state
     error_sum = torch.zeros_like(target)
     previous_error = torch.zeros_like(target)
