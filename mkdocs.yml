@@ -34,7 +34,7 @@ nav:
       - evaluation: api/evaluation.md
       - training: api/training.md
       - export: api/export.md
-      - checkpoint, robots, kinematics, distributed: api/core.md
+      - checkpoint, robots, kinematics, distributed, compile_once: api/core.md
 markdown_extensions:
   - toc:
       permalink: true
