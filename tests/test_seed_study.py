@@ -115,6 +115,9 @@ def test_aggregate_and_table_of_three_hand_made_runs():
     )
     assert lines[6] == "| **worst**: b | 1 | 0.610 ± 0.010 | 0.620 ± 0.010 | not reached | not reached | 4.0M | — |"
     assert len(lines) == 7
+    one = markdown_table(summaries[:1], aggregate_runs(summaries[:1]), threshold=0.667, selection_seeds=(0, 1),
+                         held_out_seeds=(10, 11))
+    assert "| **mean ± std (1 run)** |  | **0.710 ± 0.000** |" in one
     with pytest.raises(ValueError, match="at least one run"):
         aggregate_runs([])
 

@@ -200,6 +200,11 @@ def _score(scores: Mapping[str, float]) -> str:
     return f"{scores['mean']:.3f} ± {scores['std']:.3f}"
 
 
+def _count(n: int, noun: str) -> str:
+    """``1 run``, ``3 runs``."""
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
 def _spread(stats: Mapping[str, float] | None, unit: str, n_runs: int, missing: str) -> str:
     """``mean ± std`` of frames (``unit="frames"``: ``3.0M ± 1.0M``) or seconds (``"time"``: ``23 ± 7 min``), with
     ``(n/N runs)`` when only some runs count; ``missing`` when none does."""
@@ -252,7 +257,7 @@ def markdown_table(
     n = aggregate["n_runs"]
     threshold_stats = aggregate["threshold"]
     mean_row = [
-        f"**mean ± std ({n} runs)**",
+        f"**mean ± std ({_count(n, 'run')})**",
         "",
         f"**{_score(aggregate['held_out'])}**",
         _score(aggregate["selection"]),
@@ -306,10 +311,10 @@ class SeedStudy:
 
     def caption(self) -> str:
         return (
-            f"{self.robot}, {self.protocol} ({self.duration:g} s trials, official schedules), {len(self.runs)} "
-            f"training run(s), checkpoint {self._checkpoint_text()}. Scores: mean ± std over the seeds (per run) and "
-            f"of the runs' means (std with ddof {STD_DDOF}). Frames and training wall-clock time to the first "
-            f"training-time evaluation ≥ {self.threshold:.3f}, and to the chosen checkpoint (final)."
+            f"{self.robot}, {self.protocol} ({self.duration:g} s trials, official schedules), "
+            f"{_count(len(self.runs), 'training run')}, checkpoint {self._checkpoint_text()}. Scores: mean ± std over "
+            f"the seeds (per run) and of the runs' means (std with ddof {STD_DDOF}). Frames and training wall-clock "
+            f"time to the first training-time evaluation ≥ {self.threshold:.3f}, and to the chosen checkpoint (final)."
         )
 
     def _checkpoint_text(self) -> str:
@@ -336,7 +341,7 @@ class SeedStudy:
         """Every run's training-time learning curve on one plot, the threshold as a dashed line
         (:func:`~.plots.plot_learning_curve`)."""
         curves = {f"{run.label} (seed {run.seed})": run.curve for run in self.runs}
-        title = f"{self.robot}, {self.protocol}: {len(self.runs)} training run(s), training-time evaluations"
+        title = f"{self.robot}, {self.protocol}: {_count(len(self.runs), 'training run')}, training-time evaluations"
         return plot_learning_curve(curves, path, title=title, reference_lines={"threshold": self.threshold})
 
 
