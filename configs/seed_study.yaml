@@ -14,6 +14,9 @@ checkpoint: best.pt            # each run's final policy, under <run dir>/checkp
                                #   own training-time evaluations, eval.seeds) | last.pt | kept/<name>.pt | selected:
                                #   the kept checkpoint recipes/select_checkpoint.py chose on the selection seeds
                                #   (<run dir>/checkpoint_selection_<protocol>.json, same protocol and duration)
+recorded: []                   # earlier studies' <output>.json: their runs join this study as they were scored (not
+                               #   again), e.g. when their run dirs are gone; same robot, protocol, checkpoint,
+                               #   duration and seed sets. With recorded, runs may be left out
 reuse: true                    # checkpoint=selected: take the scores the selection recorded where the seeds are the same
 protocol: sim_2025             # sim_2025 | hardware_2025; the runs must have been evaluated under it during training
 selection_seeds: 10            # seeds choices may be made on: a list, or a count n for seeds 0..n-1

@@ -6,6 +6,8 @@ runs to a threshold, and write JSON, a markdown table for the README and all lea
         output=study/pendubot.json       # each run's checkpoint chosen by recipes/select_checkpoint.py
     python recipes/seed_study.py robot=acrobot protocol=hardware_2025 'runs=[RUN_A,RUN_B]' threshold=0.57 \\
         selection_seeds=3 'held_out_seeds=[10,11,12]' output=/tmp/study/hw_acrobot.json
+    python recipes/seed_study.py robot=acrobot 'runs=[RUN_C]' checkpoint=selected \\
+        'recorded=[study/acrobot.json]' output=study/acrobot_all.json   # + the runs of an earlier study, as scored
 
 One run dir per training seed (``configs/seed_study.yaml``; docs/training.md#reliability-across-training-seeds). Exit
 status: 0 ok, 2 bad input (a run without evaluations.csv or the checkpoint, another robot's run, overlapping seed sets,
@@ -37,6 +39,13 @@ def _seeds(value):
     return list(value) if isinstance(value, ListConfig) else value
 
 
+def _paths(value):
+    """A list of paths from the config (a list, one path, or null/empty: none)."""
+    if value is None:
+        return []
+    return OmegaConf.to_container(value) if isinstance(value, ListConfig) else value
+
+
 def _threshold(cfg: DictConfig, robot: str, protocol: str) -> float:
     """``threshold``, else ``levels[protocol][robot]``; ValueError when neither is set."""
     if cfg.threshold is not None:
@@ -49,10 +58,11 @@ def _threshold(cfg: DictConfig, robot: str, protocol: str) -> float:
 
 def run(cfg: DictConfig) -> int:
     """The recipe; returns the exit status."""
-    if OmegaConf.is_missing(cfg, "runs"):
-        return fail("runs is required: runs=[RUN_DIR,...] (one run dir of recipes/train.py per training seed)",
-                    EXIT_BAD_INPUT)
-    runs = OmegaConf.to_container(cfg.runs) if isinstance(cfg.runs, ListConfig) else cfg.runs
+    recorded = _paths(cfg.recorded)
+    if OmegaConf.is_missing(cfg, "runs") and not recorded:
+        return fail("runs is required: runs=[RUN_DIR,...] (one run dir of recipes/train.py per training seed), "
+                    "or recorded=[STUDY_JSON,...] (an earlier study's runs)", EXIT_BAD_INPUT)
+    runs = [] if OmegaConf.is_missing(cfg, "runs") else _paths(cfg.runs)
     if cfg.threads is not None:
         torch.set_num_threads(int(cfg.threads))
     try:
@@ -71,6 +81,7 @@ def run(cfg: DictConfig) -> int:
             **backend_arguments(cfg),
             progress=bool(cfg.progress),
             reuse=bool(cfg.reuse),
+            recorded=recorded,
             report=print,
         )
     except (ValueError, TypeError, ImportError) as error:  # CheckpointError: a ValueError; ImportError: no Ray

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -19,12 +20,14 @@ from areapo_torchrl.evaluation.evaluation_log import read_evaluation_log
 from areapo_torchrl.evaluation.seed_study import (
     RunResult,
     SeedScores,
+    SeedStudy,
     aggregate_runs,
     check_seed_sets,
     evaluation_lineage,
     expand_run_dirs,
     first_reaching,
     markdown_table,
+    read_recorded_runs,
     run_summary,
 )
 from areapo_torchrl.training.loop import train
@@ -122,6 +125,72 @@ def test_aggregate_and_table_of_three_hand_made_runs():
         aggregate_runs([])
 
 
+SETTINGS = {"robot": "acrobot", "protocol": "sim_2025", "checkpoint": "selected", "duration": 60.0,
+            "selection_seeds": (0, 1), "held_out_seeds": (10, 11)}
+
+
+def _hand_made_study(runs: list[RunResult]) -> SeedStudy:
+    return SeedStudy(threshold=0.667, runs=runs, **SETTINGS)
+
+
+def test_recorded_runs_read_back_as_the_study_wrote_them(tmp_path):
+    runs = [
+        _run("a", 0, (0.70, 0.72), [_row(2e6, 600, 0.5), _row(4e6, 1200, 0.68)], 4_000_000, 1200.5),
+        _run("b", 1, (0.60, 0.62), [_row(2e6, 700, 0.5)], 2_000_000, None),
+    ]
+    path = tmp_path / "study.json"
+    path.write_text(json.dumps(_hand_made_study(runs).to_dict()))
+    recorded = read_recorded_runs(path, **SETTINGS)
+    assert recorded == [replace(run, recorded_in=str(path)) for run in runs]
+    # a run the earlier study had itself read from another file keeps that file
+    again = tmp_path / "again.json"
+    again.write_text(json.dumps(_hand_made_study(recorded).to_dict()))
+    assert [run.recorded_in for run in read_recorded_runs(again, **SETTINGS)] == [str(path)] * 2
+    # the table marks them and the caption names the file
+    study = _hand_made_study(recorded)
+    markdown = study.markdown()
+    assert "| a † | 0 | 0.710 ± 0.010 |" in markdown and "| **worst**: b † | 1 |" in markdown
+    assert f"†: as recorded in {path}, not scored again." in markdown
+    assert "†" not in _hand_made_study(runs).markdown()
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"duration": 10.0}, r"has duration=60.0, this study has duration=10.0: the runs of a study must be scored"),
+        ({"held_out_seeds": (10, 12)}, r"has held_out_seeds=\[10, 11\], this study has held_out_seeds=\[10, 12\]"),
+        ({"checkpoint": "best.pt"}, r"has checkpoint='selected', this study has checkpoint='best.pt'"),
+        ({"robot": "pendubot"}, r"has robot='acrobot', this study has robot='pendubot'"),
+        ({"held_out_seeds": (1, 2), "selection_seeds": (0,)},
+         r"recorded run a \(.*\) chose its checkpoints on eval.seeds \[0, 1, 2\], which include the held-out seeds"),
+    ],
+)
+def test_recorded_runs_must_be_scored_as_this_study(tmp_path, change, message):
+    path = tmp_path / "study.json"
+    summary = _hand_made_study([_run("a", 0, (0.7, 0.7), [_row(2e6, 600, 0.5)], 2_000_000, 600)]).to_dict()
+    if "held_out_seeds" in change and "selection_seeds" in change:  # the earlier study was made with these sets
+        summary.update(selection_seeds=[0], held_out_seeds=[1, 2])
+    path.write_text(json.dumps(summary))
+    with pytest.raises(ValueError, match=message):
+        read_recorded_runs(path, **{**SETTINGS, **change})
+
+
+def test_a_recorded_study_that_is_no_study_is_refused(tmp_path):
+    with pytest.raises(ValueError, match=r"recorded study '.*missing.json' is not a file"):
+        read_recorded_runs(tmp_path / "missing.json", **SETTINGS)
+    (tmp_path / "text.json").write_text("not json")
+    with pytest.raises(ValueError, match=r"text.json is not JSON"):
+        read_recorded_runs(tmp_path / "text.json", **SETTINGS)
+    (tmp_path / "selection.json").write_text(json.dumps({"checkpoints": [], "chosen": {}}))
+    with pytest.raises(ValueError, match=r"selection.json is not a seed study's JSON \(it needs \['robot'"):
+        read_recorded_runs(tmp_path / "selection.json", **SETTINGS)
+    summary = _hand_made_study([_run("a", 0, (0.7, 0.7), [_row(2e6, 600, 0.5)], 2_000_000, 600)]).to_dict()
+    del summary["runs"][0]["curve"]
+    (tmp_path / "no_curve.json").write_text(json.dumps(summary))
+    with pytest.raises(ValueError, match=r"no_curve.json: run 0 is incomplete or malformed \(KeyError\('curve'\)\)"):
+        read_recorded_runs(tmp_path / "no_curve.json", **SETTINGS)
+
+
 # ----------------------------------------------------------------------------------------------- the recipe
 TINY_REALAI = [o for o in TINY if not o.startswith(("eval.kind=", "eval.mean_reward_steps="))] + [
     "eval.kind=realai",
@@ -216,3 +285,57 @@ def test_bad_input_exits_2_before_anything_is_evaluated(tiny_runs, tmp_path, cap
 def test_runs_are_required(capsys):
     assert _run_recipe([]) == 2
     assert "runs is required" in capsys.readouterr().err
+
+
+def test_a_recorded_study_joins_a_new_one_as_it_was_scored(tiny_runs, tmp_path, monkeypatch):
+    calls = []
+
+    def spy(policy, robot, seeds, **options):
+        calls.append(tuple(seeds))
+        return evaluate(policy, robot, seeds, **options)
+
+    monkeypatch.setattr(scores_module, "evaluate", spy)
+    both, first, joined = tmp_path / "both.json", tmp_path / "seed0.json", tmp_path / "joined.json"
+    overrides = {item.split("=", 1)[0]: item for item in _study_overrides(tiny_runs, both)}
+    assert _run_recipe(list(overrides.values())) == 0
+    assert _run_recipe([*overrides.values(), f"runs=[{tiny_runs}/tiny_seed0]", f"output={first}"]) == 0
+    calls.clear()
+    assert _run_recipe([*overrides.values(), f"runs=[{tiny_runs}/tiny_seed1]", f"recorded=[{first}]",
+                        f"output={joined}"]) == 0
+    assert calls == [(0,), (10,)]  # only the new run is scored
+    expected, study = json.loads(both.read_text()), json.loads(joined.read_text())
+    assert [run["recorded_in"] for run in study["runs"]] == [str(first), None]
+
+    def without_source(runs):
+        return [{key: value for key, value in run.items() if key != "recorded_in"} for run in runs]
+
+    assert without_source(study["runs"]) == without_source(expected["runs"])  # scores, facts and curves as scored
+    assert study["aggregate"] == expected["aggregate"]
+    assert "| tiny_seed0 † | 0 |" in joined.with_suffix(".md").read_text()
+    # a study of recorded runs alone scores nothing
+    calls.clear()
+    only = [o for key, o in overrides.items() if key != "runs"]
+    assert _run_recipe([*only, f"recorded=[{joined}]", f"output={tmp_path / 'only.json'}"]) == 0
+    assert calls == [] and json.loads((tmp_path / "only.json").read_text())["aggregate"] == expected["aggregate"]
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"runs": "[{root}/tiny_seed0]"}, r"each run must count once, got \['.*tiny_seed0'\] more than once"),
+        ({"duration": "2.0"}, r"has duration=1.0, this study has duration=2.0"),
+        ({"recorded": "[{root}/no_such.json]"}, r"recorded study '.*no_such.json' is not a file"),
+    ],
+)
+def test_bad_recorded_studies_exit_2_before_anything_is_evaluated(tiny_runs, tmp_path, capsys, monkeypatch, change,
+                                                                   message):
+    recorded = tmp_path / "seed0.json"
+    overrides = dict(item.split("=", 1) for item in _study_overrides(tiny_runs, recorded))
+    first = {**overrides, "runs": f"[{tiny_runs}/tiny_seed0]"}
+    assert _run_recipe([f"{key}={value}" for key, value in first.items()]) == 0
+    monkeypatch.setattr(scores_module, "evaluate", lambda *a, **k: pytest.fail("evaluated despite bad input"))
+    overrides.update({"output": str(tmp_path / "out.json"), "recorded": f"[{recorded}]"})
+    overrides.update({key: value.format(root=tiny_runs) for key, value in change.items()})
+    assert _run_recipe([f"{key}={value}" for key, value in overrides.items()]) == 2
+    assert re.search(message, capsys.readouterr().err)
+    assert not (tmp_path / "out.json").exists()

@@ -266,18 +266,13 @@ def _reusable(
     if not previous or any(previous.get(key) != value for key, value in settings.items()):
         return {}
     return {
-        _recorded_identity(row): _seed_scores(row) for row in previous.get("checkpoints", ())
+        _recorded_identity(row): SeedScores.from_dict(row) for row in previous.get("checkpoints", ())
     }
 
 
 def _recorded_identity(entry: Mapping[str, Any]) -> tuple[str, int, int]:
     """:attr:`KeptCheckpoint.identity` of a :meth:`CheckpointScores.to_dict` read back."""
     return entry["path"], int(entry["size"]), int(entry["mtime_ns"])
-
-
-def _seed_scores(entry: Mapping[str, Any]) -> SeedScores:
-    """A :meth:`SeedScores.to_dict` read back."""
-    return SeedScores(tuple(entry["seeds"]), tuple(float(s) for s in entry["scores"]), int(entry["n_nonfinite"]))
 
 
 def _reusable_held_out(
@@ -292,7 +287,7 @@ def _reusable_held_out(
         return None
     if _recorded_identity(previous["chosen"]) != chosen.checkpoint.identity:
         return None
-    return _seed_scores(previous["held_out"]) if tuple(previous["held_out"]["seeds"]) == held_out else None
+    return SeedScores.from_dict(previous["held_out"]) if tuple(previous["held_out"]["seeds"]) == held_out else None
 
 
 def select_checkpoint(
@@ -473,7 +468,7 @@ def selected_checkpoint(
     return SelectedCheckpoint(
         path=checkpoint,
         frames=int(chosen["frames"]),
-        selection=_seed_scores(chosen),
-        held_out=None if not held_out else _seed_scores(held_out),
+        selection=SeedScores.from_dict(chosen),
+        held_out=None if not held_out else SeedScores.from_dict(held_out),
         source=path,
     )

@@ -69,6 +69,12 @@ class SeedScores:
             "n_nonfinite": self.n_nonfinite,
         }
 
+    @classmethod
+    def from_dict(cls, entry: Mapping[str, Any]) -> SeedScores:
+        """A :meth:`to_dict` read back (``mean`` and ``std`` are computed again from ``scores``)."""
+        return cls(tuple(int(s) for s in entry["seeds"]), tuple(float(s) for s in entry["scores"]),
+                   int(entry["n_nonfinite"]))
+
 
 def check_duration(duration: float | None, protocol: str) -> float:
     """``duration`` in seconds as a float (None: ``protocol``'s trial length); ValueError unless a finite number > 0."""

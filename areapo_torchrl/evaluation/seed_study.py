@@ -22,15 +22,20 @@ The numbers come from pure functions of the evaluation rows, each testable alone
   (lowest held-out mean), and the mean ± std of the frames and times to the threshold and to the final checkpoint.
 * :func:`markdown_table`: both as a markdown table for the README.
 
+Runs studied earlier join a study from its JSON (``recorded=``, :func:`read_recorded_runs`): their scores, checkpoint
+facts and learning curves as that study wrote them, not scored again, for run dirs that are gone or on another
+machine. They must have been studied the same way (robot, protocol, trial duration, seed sets, checkpoint choice).
+
 Every std is the population std (ddof 0), as in the rest of the project (``EvaluationResult.std_score``).
 """
 
 from __future__ import annotations
 
 import glob
+import json
 import numbers
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -70,6 +75,7 @@ __all__ = [
     "first_reaching",
     "markdown_table",
     "mean_std",
+    "read_recorded_runs",
     "run_summary",
     "score_on_seeds",
     "seed_range",
@@ -78,6 +84,8 @@ __all__ = [
 
 #: ``checkpoint=`` value for each run's checkpoint chosen by ``recipes/select_checkpoint.py``
 SELECTED = "selected"
+#: marks, in the table, a run read from an earlier study's JSON rather than scored by this one
+RECORDED_MARK = "†"
 
 
 # ------------------------------------------------------------------------------------------------- pure part
@@ -109,6 +117,8 @@ class RunResult:
         selection, held_out: the checkpoint's scores on the two seed sets.
         selection_file: the checkpoint selection's JSON that chose the checkpoint (``checkpoint="selected"``), else
             None.
+        recorded_in: the earlier study's JSON that this run was read from (:func:`read_recorded_runs`), else None
+            (scored by this study).
     """
 
     label: str
@@ -124,6 +134,7 @@ class RunResult:
     selection: SeedScores
     held_out: SeedScores
     selection_file: str | None = None
+    recorded_in: str | None = None
 
 
 def run_summary(run: RunResult, threshold: float) -> dict[str, Any]:
@@ -135,6 +146,7 @@ def run_summary(run: RunResult, threshold: float) -> dict[str, Any]:
         "run_dir": run.run_dir,
         "checkpoint": run.checkpoint,
         "selection_file": run.selection_file,
+        "recorded_in": run.recorded_in,
         "seed": run.seed,
         "selection": run.selection.to_dict(),
         "held_out": run.held_out.to_dict(),
@@ -225,7 +237,8 @@ def markdown_table(
     selection_seeds: Sequence[int],
     held_out_seeds: Sequence[int],
 ) -> str:
-    """A markdown table: one row per run (its seeds' mean ± std), then the mean ± std across runs and the worst run."""
+    """A markdown table: one row per run (its seeds' mean ± std), then the mean ± std across runs and the worst run.
+    A run read from an earlier study (``recorded_in``) is labelled ``<label> †``."""
     level = f"{threshold:.3f}"
     header = [
         "run",
@@ -251,9 +264,12 @@ def markdown_table(
             _minutes(final["wall_time_s"]),
         ]
 
+    def label(s: Mapping[str, Any]) -> str:
+        return f"{s['label']} {RECORDED_MARK}" if s.get("recorded_in") else s["label"]
+
     for s in summaries:
         seed = "—" if s["seed"] is None else str(s["seed"])
-        lines.append("| " + " | ".join([s["label"], seed, *run_cells(s)]) + " |")
+        lines.append("| " + " | ".join([label(s), seed, *run_cells(s)]) + " |")
     n = aggregate["n_runs"]
     threshold_stats = aggregate["threshold"]
     mean_row = [
@@ -269,7 +285,7 @@ def markdown_table(
     lines.append("| " + " | ".join(mean_row) + " |")
     worst = next(s for s in summaries if s["label"] == aggregate["worst"]["label"])
     seed = "—" if worst["seed"] is None else str(worst["seed"])
-    lines.append("| " + " | ".join([f"**worst**: {worst['label']}", seed, *run_cells(worst)]) + " |")
+    lines.append("| " + " | ".join([f"**worst**: {label(worst)}", seed, *run_cells(worst)]) + " |")
     return "\n".join(lines)
 
 
@@ -310,11 +326,14 @@ class SeedStudy:
         }
 
     def caption(self) -> str:
+        sources = sorted({run.recorded_in for run in self.runs if run.recorded_in})
+        recorded = f" {RECORDED_MARK}: as recorded in {', '.join(sources)}, not scored again." if sources else ""
         return (
             f"{self.robot}, {self.protocol} ({self.duration:g} s trials, official schedules), "
             f"{_count(len(self.runs), 'training run')}, checkpoint {self._checkpoint_text()}. Scores: mean ± std over "
             f"the seeds (per run) and of the runs' means (std with ddof {STD_DDOF}). Frames and training wall-clock "
             f"time to the first training-time evaluation ≥ {self.threshold:.3f}, and to the chosen checkpoint (final)."
+            f"{recorded}"
         )
 
     def _checkpoint_text(self) -> str:
@@ -451,6 +470,7 @@ def seed_study(
     backend_options: Mapping[str, Any] | None = None,
     progress: bool = False,
     reuse: bool = True,
+    recorded: Sequence[str | Path] | str | Path = (),
     report: Callable[[str], None] | None = None,
 ) -> SeedStudy:
     """Read and score each run of ``run_dirs`` (one per training seed; glob patterns expand,
@@ -469,6 +489,10 @@ def seed_study(
     scores; ``backend_options`` as :func:`~.evaluator.evaluate`'s). ``report`` (e.g. ``print``) gets a line per run as
     it finishes.
 
+    ``recorded``: earlier studies' JSON files (:func:`read_recorded_runs`), whose runs join this one as they were
+    scored, before the runs of ``run_dirs``, which may then be empty; a run counts once (by its run dir's path).
+    Labels are the run dirs' names, or their paths where two names are the same.
+
     Every input is checked before the first evaluation: the robot, the protocol, the seed sets (disjoint), the
     threshold, and each run (a directory with ``evaluations.csv`` and the checkpoint, the study's robot, training-time
     evaluations of ``eval.kind=realai`` under ``protocol`` on seeds outside the held-out set); a bad one is a
@@ -485,14 +509,22 @@ def seed_study(
             f"checkpoint must be a *.pt path under <run dir>/checkpoints/ (best.pt) or {SELECTED!r} (each run's "
             f"choice by recipes/select_checkpoint.py), got {checkpoint!r}"
         )
-    paths = expand_run_dirs(run_dirs)
+    settings = {"robot": robot, "protocol": protocol_name, "checkpoint": checkpoint, "duration": duration}
+    earlier = [
+        run
+        for source in _as_list(recorded)
+        for run in read_recorded_runs(source, **settings, selection_seeds=selection, held_out_seeds=held_out)
+    ]
+    paths = expand_run_dirs(run_dirs) if _as_list(run_dirs) or not earlier else []
+    _check_each_run_once([run.run_dir for run in earlier] + [str(path.resolve()) for path in paths])
     evaluation = {"device": device, "progress": progress, "backend": backend, "backend_options": backend_options}
     loaded = [(path, *_read_run(path, checkpoint, robot, protocol_name, duration, held_out)) for path in paths]
-    names = [path.resolve().name for path in paths]
-    labels = names if len(set(names)) == len(names) else [str(path) for path in paths]
+    run_dirs_all = [run.run_dir for run in earlier] + [str(path) for path in paths]
+    names = [Path(run_dir).resolve().name for run_dir in run_dirs_all]
+    labels = names if len(set(names)) == len(names) else run_dirs_all
 
-    runs = []
-    for label, (path, state, curve, checkpoint_path, choice) in zip(labels, loaded):
+    runs = [replace(run, label=label) for run, label in zip(earlier, labels)]
+    for label, (path, state, curve, checkpoint_path, choice) in zip(labels[len(earlier):], loaded):
         scores = {}
         for name, seeds in (("selection", selection), ("held_out", held_out)):
             scores[name] = (_recorded(choice, name, seeds) if reuse else None) or score_on_seeds(
@@ -503,7 +535,7 @@ def seed_study(
         wall_time = state.get("wall_time_s")
         run = RunResult(
             label=label,
-            run_dir=str(path),
+            run_dir=str(path.resolve()),
             checkpoint=str(checkpoint_path),
             seed=None if config.get("seed") is None else int(config["seed"]),
             frames=int(state["frames"]),
@@ -528,6 +560,95 @@ def seed_study(
                 f"{run.selection.std:.3f}"
             )
     return SeedStudy(robot, protocol_name, threshold, checkpoint, selection, held_out, duration, runs)
+
+
+#: the settings a recorded study must share with the study it joins (:func:`read_recorded_runs`)
+STUDY_SETTINGS = ("robot", "protocol", "checkpoint", "duration", "selection_seeds", "held_out_seeds")
+
+
+def read_recorded_runs(
+    path: str | Path,
+    *,
+    robot: str,
+    protocol: str,
+    checkpoint: str,
+    duration: float,
+    selection_seeds: Sequence[int],
+    held_out_seeds: Sequence[int],
+) -> list[RunResult]:
+    """The runs of an earlier study, read from its JSON (:meth:`SeedStudy.to_dict`: the ``<output>.json`` of
+    ``recipes/seed_study.py``) as that study scored them, each with ``recorded_in`` set to ``path`` (or kept, for a run
+    that study had itself read from another file).
+
+    ValueError naming the file when it is not a seed study's JSON, when it was studied with another value of one of
+    :data:`STUDY_SETTINGS` than the keyword arguments (its scores would not be comparable), when a run lacks a field
+    (its learning curve included), or when a run chose its checkpoints on a held-out seed.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"recorded study {str(path)!r} is not a file (expected an <output>.json of seed_study.py)")
+    try:
+        record = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise ValueError(f"recorded study {path} is not JSON ({error})") from None
+    if not isinstance(record, dict) or not {*STUDY_SETTINGS, "runs"} <= record.keys():
+        raise ValueError(f"recorded study {path} is not a seed study's JSON (it needs {[*STUDY_SETTINGS, 'runs']})")
+    expected = {
+        "robot": robot,
+        "protocol": protocol,
+        "checkpoint": checkpoint,
+        "duration": duration,
+        "selection_seeds": list(selection_seeds),
+        "held_out_seeds": list(held_out_seeds),
+    }
+    for key, value in expected.items():
+        if record[key] != value:
+            raise ValueError(
+                f"recorded study {path} has {key}={record[key]!r}, this study has {key}={value!r}: "
+                "the runs of a study must be scored the same way"
+            )
+    runs = []
+    for index, entry in enumerate(record["runs"]):
+        try:
+            final = entry["final"]
+            run = RunResult(
+                label=str(entry["label"]),
+                run_dir=str(entry["run_dir"]),
+                checkpoint=str(entry["checkpoint"]),
+                seed=None if entry["seed"] is None else int(entry["seed"]),
+                frames=int(final["frames"]),
+                iteration=int(final["iteration"]),
+                wall_time_s=final["wall_time_s"],
+                training_score=final["training_score"],
+                curve=[dict(row) for row in entry["curve"]],
+                training_eval=dict(entry["training_eval"]),
+                selection=SeedScores.from_dict(entry["selection"]),
+                held_out=SeedScores.from_dict(entry["held_out"]),
+                selection_file=entry.get("selection_file"),
+                recorded_in=entry.get("recorded_in") or str(path),
+            )
+        except (KeyError, TypeError, ValueError) as error:
+            raise ValueError(f"recorded study {path}: run {index} is incomplete or malformed ({error!r})") from None
+        _check_not_chosen_on(
+            held_out_seeds, f"recorded run {run.label} ({path}) chose its checkpoints on eval.seeds",
+            run.training_eval.get("seeds", ()),
+        )
+        runs.append(run)
+    return runs
+
+
+def _as_list(paths: Sequence[str | Path] | str | Path) -> list[str | Path]:
+    return [paths] if isinstance(paths, (str, Path)) else list(paths)
+
+
+def _check_each_run_once(run_dirs: Sequence[str]) -> None:
+    """ValueError when a run dir is both studied and recorded, or recorded twice: each run counts once."""
+    repeated = sorted({run_dir for run_dir in run_dirs if run_dirs.count(run_dir) > 1})
+    if repeated:
+        raise ValueError(
+            f"each run must count once, got {repeated} more than once "
+            "(in runs and in a recorded study, or in two recorded studies)"
+        )
 
 
 def _relative(checkpoint: Path, run_dir: Path) -> str:
