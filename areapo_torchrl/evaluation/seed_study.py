@@ -593,14 +593,8 @@ def read_recorded_runs(
         raise ValueError(f"recorded study {path} is not JSON ({error})") from None
     if not isinstance(record, dict) or not {*STUDY_SETTINGS, "runs"} <= record.keys():
         raise ValueError(f"recorded study {path} is not a seed study's JSON (it needs {[*STUDY_SETTINGS, 'runs']})")
-    expected = {
-        "robot": robot,
-        "protocol": protocol,
-        "checkpoint": checkpoint,
-        "duration": duration,
-        "selection_seeds": list(selection_seeds),
-        "held_out_seeds": list(held_out_seeds),
-    }
+    this_study = (robot, protocol, checkpoint, duration, list(selection_seeds), list(held_out_seeds))
+    expected = dict(zip(STUDY_SETTINGS, this_study, strict=True))
     for key, value in expected.items():
         if record[key] != value:
             raise ValueError(
