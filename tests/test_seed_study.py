@@ -319,6 +319,18 @@ def test_a_recorded_study_joins_a_new_one_as_it_was_scored(tiny_runs, tmp_path, 
     assert calls == [] and json.loads((tmp_path / "only.json").read_text())["aggregate"] == expected["aggregate"]
 
 
+def test_the_documented_acrobot_study_reads_back_with_the_recipe_defaults(tmp_path, monkeypatch):
+    """docs/training.md tells users to join docs/figures/seed_study_acrobot.json with recorded=: it must read back."""
+    study_json = Path(__file__).resolve().parents[1] / "docs" / "figures" / "seed_study_acrobot.json"
+    monkeypatch.setattr(scores_module, "evaluate", lambda *a, **k: pytest.fail("a recorded run was scored again"))
+    output = tmp_path / "acrobot.json"
+    assert _run_recipe(["robot=acrobot", "checkpoint=selected", f"recorded=[{study_json}]", f"output={output}",
+                        "progress=false"]) == 0
+    recorded, study = json.loads(study_json.read_text()), json.loads(output.read_text())
+    assert [run["held_out"] for run in study["runs"]] == [run["held_out"] for run in recorded["runs"]]
+    assert all(run["recorded_in"] == str(study_json) for run in study["runs"])
+
+
 @pytest.mark.parametrize(
     "change, message",
     [
