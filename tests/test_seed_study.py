@@ -71,6 +71,10 @@ def test_run_dirs_expand_patterns_sorted_and_are_named_once(tmp_path):
         expand_run_dirs([f"{tmp_path}/run_seed*", tmp_path / "run_seed0"])
     with pytest.raises(ValueError, match="is not a directory"):
         expand_run_dirs([tmp_path / "missing"])
+    for nothing in ([], None):
+        message = rf"runs must be a non-empty list of run dirs .*, got {re.escape(repr(nothing))}"
+        with pytest.raises(ValueError, match=message):
+            expand_run_dirs(nothing)
 
 
 def _run(label: str, seed: int, held_out, curve, frames: int, wall_time_s: float | None) -> RunResult:

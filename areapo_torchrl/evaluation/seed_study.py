@@ -34,6 +34,7 @@ from __future__ import annotations
 import glob
 import json
 import numbers
+from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -371,7 +372,7 @@ def expand_run_dirs(run_dirs: Sequence[str | Path] | str | Path) -> list[Path]:
     ValueError for no entries, a pattern that matches no directory, a path that is not a directory, or a run dir
     named twice.
     """
-    entries = [run_dirs] if isinstance(run_dirs, (str, Path)) else run_dirs
+    entries = _as_list(run_dirs)
     if not entries or not all(isinstance(entry, (str, Path)) for entry in entries):
         raise ValueError(f"runs must be a non-empty list of run dirs (one per training seed), got {run_dirs!r}")
     paths: list[Path] = []
@@ -386,8 +387,7 @@ def expand_run_dirs(run_dirs: Sequence[str | Path] | str | Path) -> list[Path]:
             raise ValueError(f"run dir {text!r} is not a directory (expected a run dir of recipes/train.py)")
         else:
             paths.append(Path(text))
-    resolved = [p.resolve() for p in paths]
-    repeated = sorted({str(p) for p in resolved if resolved.count(p) > 1})
+    repeated = _repeated([str(p.resolve()) for p in paths])
     if repeated:
         raise ValueError(f"each run dir must be given once, got {repeated} more than once")
     return paths
@@ -631,13 +631,21 @@ def read_recorded_runs(
     return runs
 
 
-def _as_list(paths: Sequence[str | Path] | str | Path) -> list[str | Path]:
+def _as_list(paths: Sequence[str | Path] | str | Path | None) -> list[str | Path]:
+    """A list of paths given as a list, one path, or None (none)."""
+    if paths is None:
+        return []
     return [paths] if isinstance(paths, (str, Path)) else list(paths)
+
+
+def _repeated(items: Sequence[str]) -> list[str]:
+    """The items that occur more than once, sorted."""
+    return sorted(item for item, count in Counter(items).items() if count > 1)
 
 
 def _check_each_run_once(run_dirs: Sequence[str]) -> None:
     """ValueError when a run dir is both studied and recorded, or recorded twice: each run counts once."""
-    repeated = sorted({run_dir for run_dir in run_dirs if run_dirs.count(run_dir) > 1})
+    repeated = _repeated(run_dirs)
     if repeated:
         raise ValueError(
             f"each run must count once, got {repeated} more than once "
