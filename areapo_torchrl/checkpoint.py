@@ -2,7 +2,7 @@
 
 A **policy bundle** is the plain dict a deployed controller needs (format_version 1)::
 
-    {"format_version": 1, "robot": "acrobot" | "pendubot", "encoding": "realaigym" | "trig",
+    {"format_version": 1, "robot": "acrobot" | "pendubot", "encoding": "realaigym" | "trig" | "trig_unwrapped",
      "max_velocity": float, "max_torque": float, "torque_limits": [τ1_max, τ2_max],
      "network": PolicyNetwork.config(), "state_dict": PolicyNetwork.state_dict(),
      "obs_norm": None | {"mean": Tensor[D], "var": Tensor[D], "count": float, "eps": float, "clip": float}}

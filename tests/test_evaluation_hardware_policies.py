@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import pickle
 
 import numpy as np
@@ -44,6 +45,20 @@ def test_hardware_weights_score_under_the_hardware_protocol(reference_dir, robot
     result = evaluate(str(_hardware_weights(reference_dir, robot)), robot, [0, 1], protocol="hardware_2025")
     assert result.all_finite
     assert result.score.tolist() == pytest.approx(HARDWARE_SCORES[robot], abs=SCORE_TOLERANCE)
+
+
+def test_the_position_limit_forces_a_reset_of_the_shipped_nominal_acrobot():
+    # seed 1: after the third scheduled reset the PID leaves the elbow near q2 = 2π, the next swing-up turns it once
+    # more and |q2| passes 3.5π at 17.73 s (docs/hardware_stage.md, forced resets at the position limit)
+    result = evaluate("pretrained:acrobot-hardware", "acrobot", [1], protocol="hardware_2025", duration=18.0)
+    assert result.forced_resets.tolist() == [[1, 0]]
+    assert result.trials()[0]["forced_resets"] == {"position": 1, "velocity": 0}
+    assert result.to_dict()["forced_resets"] == {"position": 1, "velocity": 0}
+    (*scheduled, (forced_start, forced_end)) = result.reset_intervals[0]
+    assert len(scheduled) == 3 and forced_start == pytest.approx(17.726) and forced_end == math.inf
+    assert result.schedule.trial(0)["reset_times"][3] > 18.0  # the 4th scheduled reset was not due yet
+    assert "forced resets: 1 position" in result.table()
+    assert evaluate("pretrained:acrobot-hardware", "acrobot", [1], duration=18.0).forced_resets.tolist() == [[0, 0]]
 
 
 def test_two_output_bundle_round_trip(reference_dir, tmp_path):

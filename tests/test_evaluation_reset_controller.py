@@ -14,6 +14,7 @@ from areapo_torchrl.evaluation import (
     PointPID,
     Protocol,
     ResetController,
+    get_protocol,
     load_controller,
     time_grid,
 )
@@ -122,9 +123,39 @@ def test_limit_violation_forces_a_reset_and_shifts_the_schedule():
     # the 0.1 s window only ends after 10 calls without a violation: 0.698 s + 10 · 0.002 s
     assert first_end == pytest.approx(0.716, abs=0.0021)
     assert controller.n_resets.item() == 3
+    assert controller.forced_resets.tolist() == [[0, 1]]  # of the 3, one forced, by the velocity limit
     # each reset takes the next target: forced resets consume targets too
     torch.testing.assert_close(controller.pid.goal, torch.tensor([[0.5, 0.6]], dtype=torch.float64))
     assert len(calls) == np.sum(~mode)  # the policy is not called while every trial is in a reset
+
+
+@pytest.mark.parametrize(
+    ("joint_state", "causes"),
+    [
+        ({0: 11.5}, [1, 0]),
+        ({1: -11.5}, [1, 0]),
+        ({3: 21.0}, [0, 1]),
+        ({0: 11.5, 2: -21.0}, [1, 1]),
+        ({0: 10.9, 2: 19.9}, [0, 0]),
+    ],
+)
+def test_forced_resets_are_counted_by_the_limit_that_forced_them(joint_state, causes):
+    # the hardware protocol's limits: |q| > 3.5π ≈ 10.996 forces a reset, so does |q̇| > 20 rad/s
+    protocol = get_protocol("hardware_2025")
+    schedule = DisturbanceSchedule([[5.0]], torch.zeros(1, 3, 2))
+    controller = ResetController(lambda x: torch.zeros(1, 2, dtype=x.dtype), schedule, protocol)
+    state = torch.zeros(1, 4, dtype=torch.float64)
+    for index, value in joint_state.items():
+        state[0, index] = value
+    with torch.inference_mode():
+        controller(state, 0.1)
+    assert controller.forced_resets.tolist() == [causes]
+    assert controller.n_resets.item() == int(any(causes))
+    assert controller.forced_reset_counts().tolist() == [causes]
+    assert controller.forced_reset_counts(until=np.array([0.1])).tolist() == [[0, 0]]  # forced at t = 0.1, not before
+    assert controller.forced_reset_counts(until=np.array([np.nan])).tolist() == [causes]  # NaN: no abort, no bound
+    controller.reset()
+    assert controller.forced_resets.tolist() == [[0, 0]] and controller.forced_reset_counts().tolist() == [[0, 0]]
 
 
 def test_policy_receives_time_and_active_mask_when_it_asks():

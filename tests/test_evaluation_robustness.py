@@ -133,6 +133,11 @@ def test_a_plant_that_blows_up_is_reported_per_trial():
     assert rows["broken", 0]["nonfinite_time"] is not None and rows["broken", 1]["nonfinite_time"] is not None
     assert rows["broken", 0]["abort_time"] is not None and rows["broken", 0]["score"] == 0.0
     assert result.summary()["lqr"]["broken"]["n_nonfinite"] == 2
+    # |q̇| passes 20 rad/s (a forced reset) before 25 rad/s (the abort); nothing is forced on the nominal plant
+    assert [rows["broken", s]["forced_velocity"] for s in (0, 1)] == [1, 1]
+    summary = result.summary()["lqr"]
+    assert summary["broken"]["forced_velocity"] == 2
+    assert summary["nominal"]["forced_velocity"] == summary["nominal"]["forced_position"] == 0
     assert "*2" in result.table()
 
 

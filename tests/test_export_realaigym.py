@@ -16,6 +16,7 @@ import torch
 from areapo_torchrl.evaluation import PolicyController, RealAIGymController, evaluate, load_controller
 from areapo_torchrl.export import STAGES, export_realaigym, load_exported_controller
 from areapo_torchrl.modules.networks import PolicyNetwork
+from areapo_torchrl.transforms.functional import observation_dim
 
 RECIPE = Path(__file__).resolve().parents[1] / "recipes" / "export_realaigym.py"
 # N m: the float32 MLP rounds differently in torch (batched GEMM) and numpy (GEMV); on these states each is up to
@@ -68,7 +69,7 @@ def _states(n, seed=0):
 
 def _random_bundle(robot, activation, encoding, normalise, seed=0):
     torch.manual_seed(seed)
-    dim = 4 if encoding == "realaigym" else 6
+    dim = observation_dim(encoding)
     network = PolicyNetwork(dim, 1, (32, 16), activation)
     for p in network.parameters():
         torch.nn.init.normal_(p, std=0.7)  # a policy far from its near-zero init, so every torque is exercised
@@ -111,7 +112,13 @@ def test_exported_shipped_and_released_policies_give_our_torques(tmp_path, abstr
 
 @pytest.mark.parametrize(
     ("activation", "encoding", "normalise"),
-    [("tanh", "realaigym", False), ("elu", "trig", True), ("silu", "realaigym", True), ("leaky_relu", "trig", False)],
+    [
+        ("tanh", "realaigym", False),
+        ("elu", "trig", True),
+        ("silu", "realaigym", True),
+        ("leaky_relu", "trig", False),
+        ("relu", "trig_unwrapped", True),
+    ],
 )
 def test_exported_generic_policies_give_our_torques(tmp_path, abstract_controller, activation, encoding, normalise):
     bundle = _random_bundle("acrobot", activation, encoding, normalise)

@@ -3,6 +3,7 @@ env=hardware2025 preset."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import pytest
@@ -17,7 +18,8 @@ from areapo_torchrl.envs import DoublePendulumEnv, PlantParams, make_training_en
 from areapo_torchrl.training.builders import env_kwargs, make_actor_critic, make_env
 from areapo_torchrl.training.config_validation import ConfigError, validate_config
 from areapo_torchrl.training.scheduled_values import RunSchedules
-from areapo_torchrl.transforms import VelocityLimit
+from areapo_torchrl.transforms import GaussianReset, PositionLimit, VelocityLimit
+from areapo_torchrl.transforms.gaussian_reset import fold_angles
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 
@@ -123,6 +125,69 @@ def test_training_env_with_velocity_limit_passes_specs_and_resets_terminated_row
         assert td["is_init"][b, t + 1]
 
 
+# --------------------------------------------------------------------------------------------- position limit
+def test_position_limit_terminates_and_penalises_rows_past_3_5_pi():
+    env = TransformedEnv(DoublePendulumEnv("acrobot", batch_size=(3,), seed=0), PositionLimit(penalty=10.0))
+    limit = 3.5 * math.pi
+    state = torch.tensor([[0.0, limit - 0.01, 0.0, 0.0], [0.0, limit + 0.01, 0.0, 0.0], [-limit - 0.01, 0.0, 0.0, 0.0]])
+    td = env.reset(TensorDict({"state": state}, batch_size=[3]), set_state=True)
+    out = env.step(td.set("action", torch.zeros(3, 1)))["next"]
+    assert out["terminated"].squeeze(-1).tolist() == [False, True, True]
+    assert out["reward"].squeeze(-1).tolist() == [0.0, -10.0, -10.0]
+    # the velocity limit ignores these (its speed is 0), and the position limit ignores speeds
+    assert not VelocityLimit(20.0).violation(state).any()
+    assert not PositionLimit().violation(torch.tensor([[0.0, 0.0, 30.0, -30.0]])).any()
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"limit": 0.0}, r"position limit must be a finite number > 0 \(rad\)"),
+        ({"limit": float("nan")}, "position limit must be a finite number > 0"),
+        ({"penalty": float("inf")}, "position-limit penalty must be a finite number >= 0"),
+        ({"terminate": False, "penalty": 0.0}, "PositionLimit with terminate=False and penalty=0 does nothing"),
+    ],
+)
+def test_position_limit_bad_input(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        PositionLimit(**kwargs)
+
+
+def test_training_env_with_position_limit_starts_inside_it_and_sees_the_winding():
+    limit = 3.5 * math.pi
+    kwargs = dict(plant="design_C.1/model_1.0", passive_torque_limit=0.5, encoding="trig_unwrapped", seed=3)
+    env = make_training_env("acrobot", 256, position_limit=limit, position_limit_penalty=10.0, **kwargs)
+    reset = env.reset()
+    q = reset["state"][:, :2]
+    assert q.abs().max() <= limit and (q.abs() > math.pi).any()  # inside the limit, not wrapped to ±π
+    # the same draw as without the limit, moved by whole turns where it was beyond it
+    unlimited = make_training_env("acrobot", 256, normalize_observations=False, **kwargs).reset()["state"]
+    turns = (unlimited[:, :2] - q) / (2 * math.pi)
+    torch.testing.assert_close(turns, turns.round(), atol=1e-5, rtol=0)
+    assert (turns != 0).any() and torch.equal(unlimited[:, 2:], reset["state"][:, 2:])
+    raw = make_training_env("acrobot", 256, position_limit=limit, normalize_observations=False, **kwargs).reset()
+    torch.testing.assert_close(raw["observation"][:, 4:6], raw["state"][:, :2] / limit)
+    assert raw["observation"].shape == (256, 8)
+    check_env_specs(env)
+    # bang-bang on the elbow winds it past 3.5π: those steps, and only those, terminate
+    td = env.rollout(300, lambda td: td.set("action", torch.ones(256, 2)), break_when_any_done=False)
+    past = td["next", "state"][..., :2].abs().amax(-1, keepdim=True) > limit
+    fast = td["next", "state"][..., 2:].abs().amax(-1, keepdim=True) > 20.0
+    assert past.any() and torch.equal(td["next", "terminated"], past)
+    assert (past & ~fast).any()
+
+
+def test_fold_angles_moves_whole_turns_into_the_limit():
+    q = torch.tensor([0.0, 10.9, -10.9, 11.1, -11.1, 25.0, -40.0, 1000.0], dtype=torch.float64)
+    folded = fold_angles(q, 3.5 * math.pi)
+    assert folded[:3].tolist() == q[:3].tolist()
+    assert (folded.abs() <= 3.5 * math.pi).all() and (folded[3:].abs() > 3.5 * math.pi - 2 * math.pi).all()
+    turns = (q - folded) / (2 * math.pi)
+    torch.testing.assert_close(turns, turns.round(), atol=1e-9, rtol=0)
+    with pytest.raises(ValueError, match=r"angle_limit must be None or a finite number >= π"):
+        GaussianReset(angle_limit=3.0)
+
+
 # ------------------------------------------------------------------------------------------ the preset
 @pytest.mark.parametrize("robot, vmax, limits", [("acrobot", 20.0, (0.5, 6.0)), ("pendubot", 25.0, (6.0, 0.5))])
 def test_hardware2025_preset(robot, vmax, limits):
@@ -143,7 +208,17 @@ def test_hardware2025_preset(robot, vmax, limits):
 def test_other_presets_keep_the_simulation_env():
     kwargs = env_kwargs(compose_config(["env=icra2025_trig"]))
     assert kwargs["plant"] == "design_C.1/model_1.1" and kwargs["passive_torque_limit"] == 0.0
-    assert kwargs["velocity_limit"] is None
+    assert kwargs["velocity_limit"] is None and kwargs["position_limit"] is None
+
+
+def test_position_limit_from_the_config():
+    overrides = ["env=hardware2025", "env.encoding=trig_unwrapped", "env.position_limit.limit=10.995574287564276",
+                 "env.position_limit.penalty=10"]
+    kwargs = env_kwargs(validate_config(compose_config(overrides)))
+    assert (kwargs["position_limit"], kwargs["position_limit_terminate"], kwargs["position_limit_penalty"]) == (
+        3.5 * math.pi, True, 10.0
+    )
+    assert kwargs["encoding"] == "trig_unwrapped"
 
 
 @pytest.mark.parametrize(
@@ -153,6 +228,10 @@ def test_other_presets_keep_the_simulation_env():
         ("env.passive_torque_limit=-0.5", "env.passive_torque_limit"),
         ("env.velocity_limit.limit=0", "env.velocity_limit.limit"),
         ("env.velocity_limit.penalty=-1", "env.velocity_limit.penalty"),
+        ("env.position_limit.limit=-1", r"env.position_limit.limit.*null or a number > 0 \(rad\)"),
+        ("env.position_limit.limit=3.0", r"env.position_limit.limit must be >= π .* got 3.0"),
+        ("env.position_limit.penalty=-1", "env.position_limit.penalty"),
+        ("env.encoding=polar", r"env.encoding.*trig_unwrapped"),
     ],
 )
 def test_hardware_fields_are_validated(override, field):
@@ -160,9 +239,12 @@ def test_hardware_fields_are_validated(override, field):
         validate_config(compose_config(["env=hardware2025", override]))
 
 
-def test_velocity_limit_that_does_nothing_is_rejected():
-    cfg = compose_config(["env=hardware2025", "env.velocity_limit.terminate=false", "env.velocity_limit.penalty=0"])
-    with pytest.raises(ConfigError, match="does nothing"):
+@pytest.mark.parametrize("name", ["velocity_limit", "position_limit"])
+def test_a_joint_limit_that_does_nothing_is_rejected(name):
+    cfg = compose_config(
+        ["env=hardware2025", f"env.{name}.limit=20", f"env.{name}.terminate=false", f"env.{name}.penalty=0"]
+    )
+    with pytest.raises(ConfigError, match=f"env.{name}: a limit with terminate=false and penalty=0 does nothing"):
         validate_config(cfg)
 
 

@@ -80,7 +80,8 @@ def test_angle_encoding_in_an_env_leaves_the_state_alone():
 
 
 def test_angle_encoding_bad_arguments():
-    with pytest.raises(ValueError, match=r"unknown angle encoding 'polar'; allowed: \['realaigym', 'trig'\]"):
+    allowed = r"\['realaigym', 'trig', 'trig_unwrapped'\]"
+    with pytest.raises(ValueError, match=rf"unknown angle encoding 'polar'; allowed: {allowed}"):
         AngleEncoding("polar")
     with pytest.raises(ValueError, match="out_key must differ"):
         AngleEncoding(in_key="state", out_key="state")

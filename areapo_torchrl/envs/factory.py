@@ -18,6 +18,7 @@ from areapo_torchrl.transforms import (
     GaussianReset,
     ObservationNoise,
     PlantRandomization,
+    PositionLimit,
     QuadraticCostReward,
     ResetPush,
     RunningObservationNorm,
@@ -58,6 +59,9 @@ def make_training_env(
     velocity_limit: float | None = None,
     velocity_limit_terminate: bool = True,
     velocity_limit_penalty: float = 0.0,
+    position_limit: float | None = None,
+    position_limit_terminate: bool = True,
+    position_limit_penalty: float = 0.0,
     randomization: Mapping[str, Sequence[float] | None] | str | None = None,
     randomization_scale: float = 1.0,
     observation_noise: tuple[float, float] = (0.0, 0.0),
@@ -86,10 +90,12 @@ def make_training_env(
     (r = −α[eᵀQe + R τ²] on the next state), :class:`UptimeBonus` (r += b·1[y_ee > h·(l1 + l2)], only if
     ``uptime_bonus`` b > 0; h = ``uptime_height``), :class:`VelocityLimit` (only if ``velocity_limit`` v̄ is
     given: a step to max|q̇| > v̄ terminates if ``velocity_limit_terminate`` and costs ``velocity_limit_penalty``),
-    ``StepCounter(max_episode_steps)`` (only if given),
+    :class:`PositionLimit` (only if ``position_limit`` q̄ is given: the same for max|q| > q̄, the angles unwrapped;
+    the reset then starts every angle inside ±q̄, moved by whole turns, and the ``"trig_unwrapped"`` encoding lets
+    the policy see how far it is), ``StepCounter(max_episode_steps)`` (only if given),
     :class:`BernoulliTruncation` (p_trunc per step; omitted when 0), :class:`RunningObservationNorm` (if
-    ``normalize_observations``; SB3 statistics), ``InitTracker``. ``terminated`` is False unless the velocity
-    limit terminates.
+    ``normalize_observations``; SB3 statistics), ``InitTracker``. ``terminated`` is False unless a velocity or
+    position limit terminates.
 
     ``reset_std`` is σ (one number or 4) or a name of :data:`~areapo_torchrl.transforms.RESET_PRESETS`
     (``"icra2025_text"`` σ = 6, ``"icra2025_table"`` σ = 2, ``"iros2024"`` σ = 0.01). ``seed`` seeds the base
@@ -158,7 +164,7 @@ def make_training_env(
         transforms.append(PlantRandomization(base.plant, ranges, scale=randomization_scale))
     if action_delay:
         transforms.append(ActionDelay(action_delay))
-    transforms.append(GaussianReset(reset_mean, reset_std))
+    transforms.append(GaussianReset(reset_mean, reset_std, angle_limit=position_limit))
     if check_disturbance_probability(disturbance_reset, "disturbance_reset") > 0:
         if disturbance_push is None:
             raise ValueError(
@@ -190,6 +196,10 @@ def make_training_env(
     if velocity_limit is not None:
         transforms.append(
             VelocityLimit(velocity_limit, terminate=velocity_limit_terminate, penalty=velocity_limit_penalty)
+        )
+    if position_limit is not None:
+        transforms.append(
+            PositionLimit(position_limit, terminate=position_limit_terminate, penalty=position_limit_penalty)
         )
     if max_episode_steps is not None:
         transforms.append(StepCounter(max_steps=max_episode_steps))

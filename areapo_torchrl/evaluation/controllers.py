@@ -131,7 +131,7 @@ class PolicyController(nn.Module):
         network: the actor; its dtype (float32 for the released weights) sets the precision of the MLP (the
             observation is computed in the state's dtype and cast to it).
         robot: ``"acrobot"`` or ``"pendubot"``; which joint a one-output network drives.
-        encoding: angle encoding of the observation (``"realaigym"`` or ``"trig"``).
+        encoding: angle encoding of the observation (``"realaigym"``, ``"trig"`` or ``"trig_unwrapped"``).
         max_velocity: ``v_max`` of the velocity normalisation [rad/s].
         max_torque: a one-output network's torque at ``a = ±1`` [N m] (default 6; with ``torque_limits``, it
             must be their maximum).

@@ -21,6 +21,7 @@ from __future__ import annotations
 import inspect
 from collections.abc import Callable
 
+import numpy as np
 import torch
 
 from areapo_torchrl.envs.dynamics import gravity_vector
@@ -28,7 +29,10 @@ from areapo_torchrl.evaluation.pid import PointPID
 from areapo_torchrl.evaluation.protocol import Protocol, get_protocol
 from areapo_torchrl.evaluation.schedule import DisturbanceSchedule
 
-__all__ = ["ResetController", "controller_call"]
+__all__ = ["FORCED_RESET_CAUSES", "ResetController", "controller_call"]
+
+#: the columns of ``ResetController.forced_resets``: which limit forced a reset
+FORCED_RESET_CAUSES: tuple[str, str] = ("position", "velocity")
 
 Controller = Callable[..., torch.Tensor]
 
@@ -67,7 +71,10 @@ class ResetController:
     the trials under its control) receives them. Usable on its own, step by step (teacher forcing).
 
     Attributes after each call: ``reset_mode`` (bool [N]: the step was driven by the reset PID), ``n_resets``
-    (long [N]: resets started so far), and :meth:`intervals` (the reset windows so far).
+    (long [N]: resets started so far), ``forced_resets`` (long [N, 2]: of those, the ones a limit violation forced,
+    by cause: column 0 the position limit |q| > ``position_limit``, column 1 the velocity limit |q̇| >
+    ``velocity_limit``; a reset that both limits force counts in both), and :meth:`intervals` (the reset windows
+    so far).
     """
 
     def __init__(
@@ -105,6 +112,9 @@ class ResetController:
         self.reset_mode = torch.zeros(n, dtype=torch.bool, device=dev)
         self.reset_timer = torch.zeros(n, dtype=torch.float64, device=dev)
         self.n_resets = torch.zeros(n, dtype=torch.long, device=dev)
+        self.forced_resets = torch.zeros(n, 2, dtype=torch.long, device=dev)
+        self._forced_events: list[tuple[float, torch.Tensor, torch.Tensor]] = []  # (t, trials, causes [F, 2])
+        self._violation_causes: torch.Tensor | None = None  # [N, 2] of the last call: position, velocity
         # pending scheduled times (shifted by limit-forced resets), +inf appended as in GPTC-V2
         inf = torch.full((n, 1), float("inf"), dtype=torch.float64, device=dev)
         self._times = torch.cat((self.schedule.times, inf), 1)
@@ -166,7 +176,11 @@ class ResetController:
         if not self.protocol.has_state_limits:
             return None
         p = self.protocol
-        violation = (state[:, :2].abs() > p.position_limit).any(1) | (state[:, 2:].abs() > p.velocity_limit).any(1)
+        causes = torch.stack(
+            ((state[:, :2].abs() > p.position_limit).any(1), (state[:, 2:].abs() > p.velocity_limit).any(1)), 1
+        )
+        violation = causes.any(1)
+        self._violation_causes = causes
         self._calls_without_violation = torch.where(violation, 0, self._calls_without_violation + 1)
         return violation
 
@@ -181,6 +195,9 @@ class ResetController:
             forced = trials[violation[trials]]
             scheduled = trials[~violation[trials]]
             if len(forced):
+                causes = self._violation_causes[forced].long()
+                self.forced_resets[forced] += causes
+                self._forced_events.append((t, forced, causes))
                 # GPTC-V2 inserts t at k and adds t − reset_times[k − 1] (t itself for k = 0) to all later times
                 first = self.n_resets[forced] == 0
                 delay = torch.where(first, t, t - self._previous_reset_time[forced])
@@ -195,6 +212,17 @@ class ResetController:
         self._events.append((t, trials, True))
 
     # ------------------------------------------------------------------------------------------------- records
+    def forced_reset_counts(self, until: np.ndarray | None = None) -> np.ndarray:
+        """``forced_resets`` as numpy [N, 2], counting only the resets forced before ``until`` [N] (s; NaN or inf:
+        no bound), e.g. a trial's safety abort, after which the run is over."""
+        counts = np.zeros((self.n_trials, 2), dtype=np.int64)
+        bound = np.full(self.n_trials, np.inf) if until is None else np.nan_to_num(until, nan=np.inf)
+        for t, trials, causes in self._forced_events:
+            for i, cause in zip(trials.tolist(), causes.tolist()):
+                if t < bound[i]:
+                    counts[i] += cause
+        return counts
+
     def intervals(self) -> list[list[tuple[float, float]]]:
         """Per trial, the reset windows so far as ``(t_start, t_end)`` (``t_end`` = first step back under the
         policy, as GPTC-V2's ``disturbance_intervals``; ``inf`` while still running)."""

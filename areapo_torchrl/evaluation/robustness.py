@@ -34,6 +34,7 @@ from areapo_torchrl.evaluation.controllers import check_robot, load_controller
 from areapo_torchrl.evaluation.evaluator import evaluate
 from areapo_torchrl.evaluation.plant import PerturbedPlant
 from areapo_torchrl.evaluation.protocol import Protocol, get_protocol
+from areapo_torchrl.evaluation.reset_controller import FORCED_RESET_CAUSES
 from areapo_torchrl.evaluation.schedule import DisturbanceSchedule, check_seeds
 
 __all__ = [
@@ -66,6 +67,10 @@ PLANT_PARAMETERS: dict[str, tuple[str, int | None]] = {
 _POSITIVE = ("m1", "m2", "l1", "l2", "I1", "I2")
 #: what the default set scales by parameter_range: masses, CoM distances, link and motor inertias, damping
 DEFAULT_PARAMETERS: tuple[str, ...] = ("m1", "m2", "r1", "r2", "I1", "I2", "Ir", "b1", "b2")
+
+
+#: the per-trial row keys of the resets forced by each limit (:data:`.reset_controller.FORCED_RESET_CAUSES`)
+_FORCED_KEYS: tuple[str, ...] = tuple(f"forced_{cause}" for cause in FORCED_RESET_CAUSES)
 
 
 def _is_number(value: Any) -> bool:
@@ -210,8 +215,10 @@ def perturbation_set(
 class RobustnessResult:
     """Scores of policies over perturbations × seeds.
 
-    ``rows``: one dict per trial ``{policy, perturbation, seed, score, uptime, nonfinite_time, abort_time}``
-    (times None where they did not happen); ``perturbations`` and ``policies`` in their order.
+    ``rows``: one dict per trial ``{policy, perturbation, seed, score, uptime, nonfinite_time, abort_time,
+    forced_position, forced_velocity}`` (times None where they did not happen; ``forced_*`` the resets that the
+    position / velocity limit forced, :attr:`.EvaluationResult.forced_resets`); ``perturbations`` and ``policies``
+    in their order.
     """
 
     robot: str
@@ -224,8 +231,9 @@ class RobustnessResult:
     wall_time: dict[str, float] = field(default_factory=dict)
 
     def summary(self) -> dict[str, dict[str, dict[str, float]]]:
-        """``{policy: {perturbation: {"mean", "min", "drop", "n_nonfinite", "n_aborted"}}}``; ``drop`` = nominal
-        mean − this mean (positive = worse than on the nominal plant)."""
+        """``{policy: {perturbation: {"mean", "min", "drop", "n_nonfinite", "n_aborted", "forced_position",
+        "forced_velocity"}}}``; ``drop`` = nominal mean − this mean (positive = worse than on the nominal plant);
+        ``forced_*`` summed over the cell's trials."""
         out: dict[str, dict[str, dict[str, float]]] = {}
         for policy in self.policies:
             cells: dict[str, dict[str, float]] = {}
@@ -237,6 +245,7 @@ class RobustnessResult:
                     "min": float(np.min(scores)),
                     "n_nonfinite": sum(r["nonfinite_time"] is not None for r in rows),
                     "n_aborted": sum(r["abort_time"] is not None for r in rows),
+                    **{key: sum(r[key] for r in rows) for key in _FORCED_KEYS},
                 }
             nominal = cells[self.perturbations[0].name]["mean"]
             for cell in cells.values():
@@ -278,7 +287,7 @@ class RobustnessResult:
         """One row per trial (the ``rows``), with the perturbation's scales, gain and delay spelled out."""
         path = Path(path)
         spec = {p.name: p for p in self.perturbations}
-        fields = ["policy", "perturbation", "seed", "score", "uptime", "nonfinite_time", "abort_time",
+        fields = ["policy", "perturbation", "seed", "score", "uptime", "nonfinite_time", "abort_time", *_FORCED_KEYS,
                   "torque_gain", "delay", *PLANT_PARAMETERS]
         with path.open("w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=fields)
@@ -415,5 +424,6 @@ def evaluate_robustness(
                 "uptime": float(evaluation.uptime[i]),
                 "nonfinite_time": None if math.isnan(nonfinite) else nonfinite,
                 "abort_time": None if math.isnan(abort) else abort,
+                **dict(zip(_FORCED_KEYS, evaluation.forced_resets[i].tolist())),
             })
     return result

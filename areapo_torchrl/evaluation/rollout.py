@@ -78,6 +78,8 @@ class Rollout:
         abort_time: [N] time of the safety violation that ended the trial (NaN if none).
         reset_intervals: per trial, the reset windows ``(t_start, t_end)``.
         n_resets: [N] resets started.
+        forced_resets: [N, 2] the resets forced by the position / velocity limit before the trial's end (its
+            safety abort, if any; ``ResetController.forced_reset_counts``).
         trajectories: the recorded trials, if any.
         wall_time: seconds the loop took.
     """
@@ -88,6 +90,7 @@ class Rollout:
     abort_time: np.ndarray
     reset_intervals: list[list[tuple[float, float]]]
     n_resets: np.ndarray
+    forced_resets: np.ndarray
     trajectories: Trajectories | None
     wall_time: float
 
@@ -228,13 +231,15 @@ def simulate(
     trajectories = None
     if recorded:
         trajectories = Trajectories(t_grid, states_out, torques_out, mode_out, tuple(recorded))
+    abort_time = scorer.times(scorer.first_abort, t_grid)
     return Rollout(
         t=t_grid,
         up=scorer.up,
         nonfinite_time=scorer.times(scorer.first_nonfinite, t_grid),
-        abort_time=scorer.times(scorer.first_abort, t_grid),
+        abort_time=abort_time,
         reset_intervals=reset_controller.intervals(),
         n_resets=reset_controller.n_resets.cpu().numpy(),
+        forced_resets=reset_controller.forced_reset_counts(until=abort_time),
         trajectories=trajectories,
         wall_time=wall_time,
     )

@@ -67,6 +67,7 @@ def merge_results(parts: Sequence[EvaluationResult], *, wall_time: float | None 
         schedule=schedule,
         reset_intervals=[w for p in parts for w in p.reset_intervals],
         recovery=[r for p in parts for r in p.recovery],
+        forced_resets=np.concatenate([p.forced_resets for p in parts]),
         trajectories=_merge_trajectories(parts),
         wall_time=float(sum(p.wall_time for p in parts) if wall_time is None else wall_time),
         controller=first.controller,

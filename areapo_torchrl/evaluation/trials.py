@@ -19,6 +19,7 @@ from areapo_torchrl.evaluation.controllers import load_controller
 from areapo_torchrl.evaluation.plant import EvaluationPlant
 from areapo_torchrl.evaluation.protocol import Protocol, get_protocol
 from areapo_torchrl.evaluation.recovery import TrialRecovery, describe_recovery, recovery_summary, trial_recovery
+from areapo_torchrl.evaluation.reset_controller import FORCED_RESET_CAUSES
 from areapo_torchrl.evaluation.rollout import Rollout, Trajectories, simulate
 from areapo_torchrl.evaluation.schedule import DisturbanceSchedule, check_seeds
 from areapo_torchrl.evaluation.score import count_swingups, uptime
@@ -63,6 +64,10 @@ class EvaluationResult:
         schedule: the disturbance schedule; ``reset_intervals`` the reset windows that actually ran.
         recovery: per trial, the time to be up after t = 0 and after each reset, and the time down again
             (:mod:`~areapo_torchrl.evaluation.recovery`).
+        forced_resets: [N, 2] int, the resets that a limit violation forced (hardware protocol), by cause
+            (:data:`~.reset_controller.FORCED_RESET_CAUSES`: the position limit |q| > 3.5π, the velocity limit
+            |q̇| > 20 rad/s; a reset both force counts in both). Each costs a reset window of the policy's time
+            and delays the scheduled resets after it.
         trajectories: recorded time series (``record=`` of :func:`evaluate`), else None.
         wall_time: seconds the simulation took.
     """
@@ -79,6 +84,7 @@ class EvaluationResult:
     schedule: DisturbanceSchedule
     reset_intervals: list[list[tuple[float, float]]]
     recovery: list[TrialRecovery]
+    forced_resets: np.ndarray
     trajectories: Trajectories | None = None
     wall_time: float = 0.0
     controller: str = field(default="")
@@ -126,6 +132,7 @@ class EvaluationResult:
                 "recovery_times": _json_clean(recovery.recovery_times.tolist()),
                 "time_down_after_recovery": recovery.time_down_after_recovery.tolist(),
                 "nonfinite_time": _json_float(self.nonfinite_time[i]),
+                "forced_resets": self._forced(self.forced_resets[i]),
             }
             if not math.isnan(self.abort_time[i]):
                 row["abort_time"] = float(self.abort_time[i])
@@ -146,10 +153,15 @@ class EvaluationResult:
                 "std_score": self.std_score,
                 "all_finite": self.all_finite,
                 "recovery": recovery_summary(self.recovery),
+                "forced_resets": self._forced(self.forced_resets.sum(0)),
                 "wall_time": self.wall_time,
                 "trials": self.trials(),
             }
         )
+
+    @staticmethod
+    def _forced(counts: np.ndarray) -> dict[str, int]:
+        return {cause: int(n) for cause, n in zip(FORCED_RESET_CAUSES, counts)}
 
     def table(self) -> str:
         """A plain-text table of the trials and the mean."""
@@ -158,6 +170,9 @@ class EvaluationResult:
             seed = "-" if row["seed"] is None else str(row["seed"])
             flag = "  non-finite state" if row["nonfinite_time"] is not None else ""
             flag += "  safety abort" if "abort_time" in row else ""
+            forced = row["forced_resets"]
+            if any(forced.values()):
+                flag += "  forced resets: " + ", ".join(f"{n} {cause}" for cause, n in forced.items() if n)
             rec = recovery_summary([recovery])["recovery_mean"]
             lines.append(
                 f"{seed:>6} {row['score']:7.4f} {row['uptime']:10.3f} {row['n_swingups']:9d} {rec:12.3f}{flag}"
@@ -238,6 +253,7 @@ def evaluate_trials(
         schedule=schedule.to("cpu"),
         reset_intervals=rollout.reset_intervals,
         recovery=_recovery(rollout),
+        forced_resets=rollout.forced_resets,
         trajectories=rollout.trajectories,
         wall_time=rollout.wall_time,
         controller=name,

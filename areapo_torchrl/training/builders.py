@@ -46,15 +46,14 @@ __all__ = [
 
 
 def env_kwargs(cfg: DictConfig) -> dict[str, Any]:
-    """Keyword arguments of ``make_training_env`` from ``cfg.robot``, ``cfg.env`` and ``cfg.device``
-    (plain types, so they pickle into collector worker processes). The plant is ``env.plant``, or the robot's
-    (``robot.plant``) where that is null; fields newer than a config (``env.plant``, ``env.substeps``,
-    ``env.passive_torque_limit``, ``env.velocity_limit``, ``env.randomization``, ``env.observation_noise``,
-    ``env.action_delay``, ``env.compile_dynamics``, ``env.disturbance_reset``) take the values that reproduce the env
-    before them."""
+    """Keyword arguments of ``make_training_env`` from ``cfg.robot``, ``cfg.env`` and ``cfg.device`` (plain types, so
+    they pickle into collector worker processes). The plant is ``env.plant``, or the robot's (``robot.plant``)
+    where that is null; fields newer than a config (``env.plant``, ``env.substeps``,
+    ``env.passive_torque_limit``, ``env.velocity_limit``, ``env.position_limit``, ``env.randomization``,
+    ``env.observation_noise``, ``env.action_delay``, ``env.compile_dynamics``, ``env.disturbance_reset``) take
+    the values that reproduce the env before them."""
     env = cfg.env
     reset_std = OmegaConf.to_container(env.reset_std) if OmegaConf.is_list(env.reset_std) else float(env.reset_std)
-    limit = env.get("velocity_limit") or {}
     disturbance = env.get("disturbance_reset") or {}
     return {
         "robot": cfg.robot.name,
@@ -75,9 +74,8 @@ def env_kwargs(cfg: DictConfig) -> dict[str, Any]:
         "uptime_bonus": build_value(cfg, "env.reward.uptime_bonus"),
         "uptime_height": float(env.reward.uptime_height),
         "passive_torque_limit": float(env.get("passive_torque_limit", 0.0)),
-        "velocity_limit": None if limit.get("limit") is None else float(limit["limit"]),
-        "velocity_limit_terminate": bool(limit.get("terminate", True)),
-        "velocity_limit_penalty": float(limit.get("penalty", 0.0)),
+        **_joint_limit_kwargs(env, "velocity_limit"),
+        **_joint_limit_kwargs(env, "position_limit"),
         "randomization": _randomization_ranges(env),
         "randomization_scale": build_value(cfg, "env.randomization.scale"),
         "observation_noise": tuple(
@@ -91,6 +89,16 @@ def env_kwargs(cfg: DictConfig) -> dict[str, Any]:
         "obs_norm_clip": float(env.obs_norm_clip),
         "device": cfg.device.name,
         "compile_dynamics": bool(env.get("compile_dynamics", False)),
+    }
+
+
+def _joint_limit_kwargs(env: DictConfig, name: str) -> dict[str, Any]:
+    """``{name, name_terminate, name_penalty}`` of ``make_training_env`` from ``env.<name>`` (absent: no limit)."""
+    limit = env.get(name) or {}
+    return {
+        name: None if limit.get("limit") is None else float(limit["limit"]),
+        f"{name}_terminate": bool(limit.get("terminate", True)),
+        f"{name}_penalty": float(limit.get("penalty", 0.0)),
     }
 
 

@@ -238,15 +238,19 @@ def validate_config(cfg: DictConfig) -> DictConfig:
         lambda v: _is_number(v) and 0 <= v <= 6,
         "a number in [0, 6] (N m on the passive joint; 0 = one action, on the actuated joint)",
     )
-    c.check(
-        "env.velocity_limit.limit", lambda v: v is None or (_is_number(v) and v > 0), "null or a number > 0 (rad/s)"
-    )
-    terminate = c.boolean("env.velocity_limit.terminate")
-    penalty = c.non_negative("env.velocity_limit.penalty")
-    if c.get("env.velocity_limit.limit") is not None and terminate is False and penalty == 0:
+    for name, unit in (("velocity_limit", "rad/s"), ("position_limit", "rad")):
+        c.check(f"env.{name}.limit", lambda v: v is None or (_is_number(v) and v > 0), f"null or a number > 0 ({unit})")
+        terminate = c.boolean(f"env.{name}.terminate")
+        penalty = c.non_negative(f"env.{name}.penalty")
+        if c.get(f"env.{name}.limit") is not None and terminate is False and penalty == 0:
+            c.errors.append(
+                f"env.{name}: a limit with terminate=false and penalty=0 does nothing; set one of them, or limit=null"
+            )
+    position_limit = c.get("env.position_limit.limit")
+    if _is_number(position_limit) and position_limit < math.pi:
         c.errors.append(
-            "env.velocity_limit: a limit with terminate=false and penalty=0 does nothing; set one of them, "
-            "or limit=null"
+            f"env.position_limit.limit must be >= π (episodes start inside it, moved by whole turns), "
+            f"got {position_limit!r}"
         )
     _check_randomization(c)
     c.non_negative("env.observation_noise.angle_std")

@@ -3,9 +3,10 @@
 Training order (what :func:`areapo_torchrl.envs.make_training_env` composes; in brackets: off by default):
 [:class:`PlantRandomization`], [:class:`ActionDelay`], :class:`GaussianReset`, [:class:`DisturbanceReset`],
 [:class:`ObservationNoise`], :class:`AngleEncoding`, :class:`VelocityNormalization`, :class:`QuadraticCostReward`,
-[:class:`UptimeBonus`], [:class:`VelocityLimit`], [``StepCounter``], :class:`BernoulliTruncation`,
-:class:`RunningObservationNorm`, ``InitTracker``. The randomisation, the delay and the noise are the hardware stage's
-domain randomisation; :class:`DisturbanceReset` starts episodes through the evaluation protocol's reset controller.
+[:class:`UptimeBonus`], [:class:`VelocityLimit`], [:class:`PositionLimit`] (both :class:`JointLimit` subclasses),
+[``StepCounter``], :class:`BernoulliTruncation`, :class:`RunningObservationNorm`, ``InitTracker``. The
+randomisation, the delay and the noise are the hardware stage's domain randomisation; :class:`DisturbanceReset`
+starts episodes through the evaluation protocol's reset controller.
 """
 
 from areapo_torchrl.transforms.action_delay import ActionDelay
@@ -17,6 +18,7 @@ from areapo_torchrl.transforms.disturbance_reset import (
     disturbance_burst,
 )
 from areapo_torchrl.transforms.gaussian_reset import RESET_PRESETS, GaussianReset, resolve_reset_std
+from areapo_torchrl.transforms.joint_limit import JointLimit
 from areapo_torchrl.transforms.observation_noise import ObservationNoise
 from areapo_torchrl.transforms.observation_normalization import RunningObservationNorm
 from areapo_torchrl.transforms.plant_randomization import (
@@ -27,6 +29,7 @@ from areapo_torchrl.transforms.plant_randomization import (
     check_randomization_scale,
     resolve_randomization,
 )
+from areapo_torchrl.transforms.position_limit import HARDWARE_POSITION_LIMIT, PositionLimit, position_violation
 from areapo_torchrl.transforms.quadratic_cost_reward import REWARD_PRESETS, QuadraticCostReward
 from areapo_torchrl.transforms.random_truncation import (
     P_TRUNC_ICRA2025,
@@ -42,6 +45,7 @@ from areapo_torchrl.transforms.velocity_normalization import (
 )
 
 __all__ = [
+    "HARDWARE_POSITION_LIMIT",
     "HARDWARE_VELOCITY_LIMIT",
     "MAX_VELOCITY_V2",
     "MAX_VELOCITY_V3",
@@ -56,8 +60,10 @@ __all__ = [
     "BernoulliTruncation",
     "DisturbanceReset",
     "GaussianReset",
+    "JointLimit",
     "ObservationNoise",
     "PlantRandomization",
+    "PositionLimit",
     "QuadraticCostReward",
     "ResetPush",
     "RunningObservationNorm",
@@ -68,6 +74,7 @@ __all__ = [
     "check_randomization_ranges",
     "check_randomization_scale",
     "disturbance_burst",
+    "position_violation",
     "resolve_randomization",
     "resolve_reset_std",
     "velocity_violation",

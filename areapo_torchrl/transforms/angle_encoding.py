@@ -20,6 +20,8 @@ class AngleEncoding(Transform):
     ``encoding="realaigym"``: ``enc(q) = (q mod 2π − π)/π`` per joint (RealAIGym's ``state_representation=2``,
     the encoding of the authors' released policies; 0 at q = π, a jump from 1 to −1 at q = 0), o is 4-D.
     ``encoding="trig"``: ``enc(q) = (cos q1, sin q1, cos q2, sin q2)`` (continuous), o is 6-D.
+    ``encoding="trig_unwrapped"``: the ``"trig"`` four and ``q / 3.5π`` (the unwrapped angles on the scale of the
+    hardware protocol's position limit, :class:`PositionLimit`), o is 8-D.
     The velocities stay raw (the last two entries); :class:`VelocityNormalization` scales them, so that the
     pair equals :func:`~areapo_torchrl.transforms.functional.encode_observation`.
 
@@ -46,7 +48,7 @@ class AngleEncoding(Transform):
 
     @property
     def out_dim(self) -> int:
-        """Observation size: 4 (realaigym) or 6 (trig)."""
+        """Observation size: 4 (realaigym), 6 (trig) or 8 (trig_unwrapped)."""
         return observation_dim(self.encoding)
 
     def _apply_transform(self, state: torch.Tensor) -> torch.Tensor:

@@ -16,6 +16,7 @@ from areapo_torchrl.kinematics import is_up
 
 __all__ = [
     "ENCODINGS",
+    "HARDWARE_POSITION_LIMIT",
     "batch_moments",
     "combine_moments",
     "encode_angles",
@@ -33,10 +34,16 @@ __all__ = [
 
 #: Angle encodings: ``"realaigym"`` is ``(q mod 2π − π)/π`` per joint (the RealAIGym gym env's
 #: ``state_representation=2``, needed to run the authors' released policies; it jumps by 2 at ``q = 0``, which
-#: for ``q2`` is the goal); ``"trig"`` is ``(cos q1, sin q1, cos q2, sin q2)`` (continuous).
-ENCODINGS: tuple[str, ...] = ("realaigym", "trig")
+#: for ``q2`` is the goal); ``"trig"`` is ``(cos q1, sin q1, cos q2, sin q2)`` (continuous); ``"trig_unwrapped"`` is
+#: ``"trig"`` followed by the unwrapped angles on the scale of the hardware protocol's position limit,
+#: ``(q1, q2) / 3.5π``: the winding that the other two hide, which decides when |q| > 3.5π forces a reset.
+ENCODINGS: tuple[str, ...] = ("realaigym", "trig", "trig_unwrapped")
 
 TWO_PI = 2 * math.pi
+
+#: GPTC-V2's ``pos_limit`` of the ICRA 2025 hardware stage [rad]: any |q_i| above it forces a reset (angles are
+#: never wrapped there); the scale of the ``"trig_unwrapped"`` encoding's unwrapped angles
+HARDWARE_POSITION_LIMIT = 3.5 * math.pi
 
 
 def _check_encoding(encoding: str) -> None:
@@ -55,11 +62,15 @@ def wrap_angle_realaigym(q: torch.Tensor) -> torch.Tensor:
 
 
 def encode_angles(q: torch.Tensor, encoding: str = "realaigym") -> torch.Tensor:
-    """Encode the joint angles ``q`` [..., 2] as [..., 2] (``"realaigym"``) or [..., 4] (``"trig"``)."""
+    """Encode the joint angles ``q`` [..., 2] as [..., 2] (``"realaigym"``), [..., 4] (``"trig"``) or [..., 6]
+    (``"trig_unwrapped"``: the ``"trig"`` four, then ``q / 3.5π``)."""
     _check_encoding(encoding)
     if encoding == "realaigym":
         return wrap_angle_realaigym(q)
-    return torch.stack((torch.cos(q), torch.sin(q)), -1).flatten(-2)  # [..., 2 joints, (cos, sin)] row-major
+    trig = torch.stack((torch.cos(q), torch.sin(q)), -1).flatten(-2)  # [..., 2 joints, (cos, sin)] row-major
+    if encoding == "trig":
+        return trig
+    return torch.cat((trig, q / HARDWARE_POSITION_LIMIT), -1)
 
 
 def normalize_velocity(qd: torch.Tensor, max_velocity: float) -> torch.Tensor:
@@ -70,9 +81,10 @@ def normalize_velocity(qd: torch.Tensor, max_velocity: float) -> torch.Tensor:
 
 
 def observation_dim(encoding: str) -> int:
-    """Size of :func:`encode_observation`'s output: 4 for ``"realaigym"``, 6 for ``"trig"``."""
+    """Size of :func:`encode_observation`'s output: 4 for ``"realaigym"``, 6 for ``"trig"``, 8 for
+    ``"trig_unwrapped"``."""
     _check_encoding(encoding)
-    return 4 if encoding == "realaigym" else 6
+    return {"realaigym": 4, "trig": 6, "trig_unwrapped": 8}[encoding]
 
 
 def encode_observation(state: torch.Tensor, encoding: str = "realaigym", max_velocity: float = 30.0) -> torch.Tensor:

@@ -10,9 +10,9 @@ from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 from torchrl.envs import Transform
 
-from areapo_torchrl.transforms._common import RandomTransformMixin, as_float_vector, cast_buffer
+from areapo_torchrl.transforms._common import RandomTransformMixin, _is_number, as_float_vector, cast_buffer
 
-__all__ = ["RESET_PRESETS", "GaussianReset", "resolve_reset_std"]
+__all__ = ["RESET_PRESETS", "GaussianReset", "fold_angles", "resolve_reset_std"]
 
 #: Named reset distributions (mean, std) around the hanging position x = 0:
 #: ``icra2025_text`` — the ICRA 2025 report's text, σ = 6.0; ``icra2025_table`` — its Table I, "reset noise
@@ -22,6 +22,13 @@ RESET_PRESETS: dict[str, tuple[tuple[float, ...], float]] = {
     "icra2025_table": ((0.0, 0.0, 0.0, 0.0), math.sqrt(4.0)),
     "iros2024": ((0.0, 0.0, 0.0, 0.0), 0.01),
 }
+
+
+def fold_angles(q: torch.Tensor, limit: float) -> torch.Tensor:
+    """``q`` moved by whole turns to within ±``limit`` where it lies beyond: ``q − sign(q)·2π·⌈(|q| − limit)/2π⌉``
+    (``limit`` ≥ π, so the result is in [−limit, limit]); angles inside are returned as they are."""
+    turns = torch.ceil((q.abs() - limit).clamp(min=0) / (2 * math.pi))
+    return q - torch.sign(q) * (2 * math.pi) * turns
 
 
 def resolve_reset_std(std: float | Sequence[float] | str) -> float | Sequence[float]:
@@ -36,10 +43,16 @@ def resolve_reset_std(std: float | Sequence[float] | str) -> float | Sequence[fl
 class GaussianReset(RandomTransformMixin, Transform):
     """At every reset, overwrite ``"state"`` with ``x0 = μ + σ ⊙ ε``, ε ~ N(0, I₄) (angles are not wrapped).
 
+    With ``angle_limit`` q̄, each drawn angle beyond ±q̄ is moved by whole turns to inside it,
+    ``q ← q − sign(q)·2π·⌈(|q| − q̄)/2π⌉``: the same physical state (everything but the ``"trig_unwrapped"``
+    encoding and :class:`~.position_limit.PositionLimit` sees angles modulo 2π), so the draw and the random stream
+    do not change, but no episode starts beyond the position limit.
+
     Args:
         mean: μ, 4 numbers (or one, broadcast); default hanging at rest.
         std: σ ≥ 0, 4 numbers or one; default 6.0 (ICRA 2025 text). See :data:`RESET_PRESETS` and
             :meth:`from_preset` for the published choices.
+        angle_limit: q̄ ≥ π [rad] or None (default: angles as drawn).
         state_key: the env's state entry.
         seed / generator: the transform's own random stream; without either it draws from its base env's
             ``generator`` (so ``env.set_seed`` reseeds it), or from torch's global RNG for other envs.
@@ -65,12 +78,19 @@ class GaussianReset(RandomTransformMixin, Transform):
         mean: float | Sequence[float] = 0.0,
         std: float | Sequence[float] = 6.0,
         *,
+        angle_limit: float | None = None,
         state_key: NestedKey = "state",
         seed: int | None = None,
         generator: torch.Generator | None = None,
     ):
+        if angle_limit is not None and not (_is_number(angle_limit) and math.pi <= angle_limit < math.inf):
+            raise ValueError(
+                f"angle_limit must be None or a finite number >= π (rad: a bound that whole turns can reach), "
+                f"got {angle_limit!r}"
+            )
         super().__init__(in_keys=[], out_keys=[])
         self.state_key = state_key
+        self.angle_limit = None if angle_limit is None else float(angle_limit)
         self.register_buffer("mean", torch.tensor(as_float_vector("reset mean", mean, 4), dtype=torch.float64))
         self.register_buffer(
             "std", torch.tensor(as_float_vector("reset std", std, 4, min_value=0.0), dtype=torch.float64)
@@ -88,7 +108,10 @@ class GaussianReset(RandomTransformMixin, Transform):
     def sample(self, shape: Sequence[int], dtype: torch.dtype, device: torch.device) -> torch.Tensor:
         """Draw states [*shape, 4] from N(μ, diag(σ²))."""
         noise = torch.randn((*shape, 4), generator=self.random_generator(device), dtype=dtype, device=device)
-        return cast_buffer(self, "mean", dtype, device) + cast_buffer(self, "std", dtype, device) * noise
+        state = cast_buffer(self, "mean", dtype, device) + cast_buffer(self, "std", dtype, device) * noise
+        if self.angle_limit is not None:
+            state[..., :2] = fold_angles(state[..., :2], self.angle_limit)
+        return state
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
         state = tensordict_reset.get(self.state_key)
@@ -99,4 +122,5 @@ class GaussianReset(RandomTransformMixin, Transform):
         raise RuntimeError(f"{type(self).__name__} acts at env resets only; use it inside a TransformedEnv")
 
     def __repr__(self) -> str:
-        return f"{type(self).__name__}(mean={self.mean.tolist()}, std={self.std.tolist()})"
+        limit = "" if self.angle_limit is None else f", angle_limit={self.angle_limit}"
+        return f"{type(self).__name__}(mean={self.mean.tolist()}, std={self.std.tolist()}{limit})"

@@ -20,11 +20,17 @@ reward:                   # r = −α [(s−g)ᵀ Q (s−g) + R·τ²], angle er
   goal: [3.141592653589793, 0.0, 0.0, 0.0]   # g = (π, 0, 0, 0): upright
   uptime_bonus: 0.0       # b: r += b·1[y_ee > h·(l1 + l2)], the score's "up" (UptimeBonus); 0 = off (report)
   uptime_height: 0.9      # h: the RealAI score's goal height, 0.45 m for design C.1
-encoding: realaigym       # wrapped angles (q mod 2π − π)/π and normalised velocities (report "state"); or trig
+encoding: realaigym       # wrapped angles (q mod 2π − π)/π and normalised velocities (report "state"); or trig, or
+                          #   trig_unwrapped (trig and q/3.5π: the winding, for position_limit)
 passive_torque_limit: 0.0 # τ_p [N m]: 0 = one action, on the actuated joint; > 0 = one action per joint, the passive
                           #   joint's motor up to τ_p (the hardware controllers: 0.5)
 velocity_limit:           # the hardware protocol's limit on |q̇| as a training signal (VelocityLimit); off here
   limit: null             # v̄ [rad/s]: a step to max|q̇| > v̄ is a violation; null = no limit
+  terminate: true         # a violation sets terminated (not bootstrapped) and done
+  penalty: 0.0            # c: r −= c on a violation
+position_limit:           # the hardware protocol's limit on the unwrapped |q| (3.5π) as a training signal; off here
+  limit: null             # q̄ [rad] (>= π), e.g. 10.995574287564276 = 3.5π; null = no limit. Episodes then start inside ±q̄
+                          #   (angles moved by whole turns); use encoding=trig_unwrapped so the policy sees the winding
   terminate: true         # a violation sets terminated (not bootstrapped) and done
   penalty: 0.0            # c: r −= c on a violation
 randomization:            # domain randomisation (PlantRandomization): each env's plant drawn at every reset as factors
