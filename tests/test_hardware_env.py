@@ -186,6 +186,9 @@ def test_fold_angles_moves_whole_turns_into_the_limit():
     torch.testing.assert_close(turns, turns.round(), atol=1e-9, rtol=0)
     with pytest.raises(ValueError, match=r"angle_limit must be None or a finite number >= π"):
         GaussianReset(angle_limit=3.0)
+    for bad in (3.0, float("inf")):
+        with pytest.raises(ValueError, match=rf"position_limit must be None or a finite number >= π .*got {bad}"):
+            make_training_env("acrobot", 2, position_limit=bad)
 
 
 # ------------------------------------------------------------------------------------------ the preset
