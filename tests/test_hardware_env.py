@@ -19,7 +19,7 @@ from areapo_torchrl.training.builders import env_kwargs, make_actor_critic, make
 from areapo_torchrl.training.config_validation import ConfigError, validate_config
 from areapo_torchrl.training.scheduled_values import RunSchedules
 from areapo_torchrl.transforms import GaussianReset, PositionLimit, VelocityLimit
-from areapo_torchrl.transforms.gaussian_reset import fold_angles
+from areapo_torchrl.transforms.functional import fold_angles
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 

@@ -31,6 +31,7 @@ from areapo_torchrl.transforms import (
     resolve_reset_std,
 )
 from areapo_torchrl.transforms.functional import observation_dim
+from areapo_torchrl.transforms.gaussian_reset import check_angle_limit
 
 __all__ = ["make_training_env", "observation_normalizer"]
 
@@ -142,13 +143,7 @@ def make_training_env(
     if check_randomization_scale(randomization_scale, "randomization_scale") == 0:
         ranges = {}
     noise = ObservationNoise(*observation_noise)  # validates the arguments even when σ = 0
-    if position_limit is not None and not (
-        isinstance(position_limit, (int, float)) and math.pi <= position_limit < math.inf
-    ):
-        raise ValueError(
-            f"position_limit must be None or a finite number >= π (rad: episodes start inside it), "
-            f"got {position_limit!r}"
-        )
+    position_limit = check_angle_limit(position_limit, "position_limit")
     if isinstance(action_delay, bool) or not isinstance(action_delay, int) or action_delay < 0:
         raise ValueError(f"action_delay must be an integer >= 0 (control steps; 0 = none), got {action_delay!r}")
 

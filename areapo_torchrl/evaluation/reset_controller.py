@@ -71,10 +71,8 @@ class ResetController:
     the trials under its control) receives them. Usable on its own, step by step (teacher forcing).
 
     Attributes after each call: ``reset_mode`` (bool [N]: the step was driven by the reset PID), ``n_resets``
-    (long [N]: resets started so far), ``forced_resets`` (long [N, 2]: of those, the ones a limit violation forced,
-    by cause: column 0 the position limit |q| > ``position_limit``, column 1 the velocity limit |q̇| >
-    ``velocity_limit``; a reset that both limits force counts in both), and :meth:`intervals` (the reset windows
-    so far).
+    (long [N]: resets started so far), :attr:`forced_resets` (of those, the ones a limit violation forced, by
+    cause), and :meth:`intervals` (the reset windows so far).
     """
 
     def __init__(
@@ -112,9 +110,7 @@ class ResetController:
         self.reset_mode = torch.zeros(n, dtype=torch.bool, device=dev)
         self.reset_timer = torch.zeros(n, dtype=torch.float64, device=dev)
         self.n_resets = torch.zeros(n, dtype=torch.long, device=dev)
-        self.forced_resets = torch.zeros(n, 2, dtype=torch.long, device=dev)
-        self._forced_events: list[tuple[float, torch.Tensor, torch.Tensor]] = []  # (t, trials, causes [F, 2])
-        self._violation_causes: torch.Tensor | None = None  # [N, 2] of the last call: position, velocity
+        self._forced_events: list[tuple[float, list[int], list[list[bool]]]] = []  # (t, trials, causes per trial)
         # pending scheduled times (shifted by limit-forced resets), +inf appended as in GPTC-V2
         inf = torch.full((n, 1), float("inf"), dtype=torch.float64, device=dev)
         self._times = torch.cat((self.schedule.times, inf), 1)
@@ -142,7 +138,7 @@ class ResetController:
             due = t >= self._times.gather(1, self._next).squeeze(1)
             start = (due if violation is None else due | violation) & ~self.reset_mode
             if start.any():
-                self._start_resets(start, violation, t)
+                self._start_resets(start, violation, t, state)
         if self._n_in_reset:
             ending = self.reset_mode & (self.reset_timer > self.protocol.reset_length)
             if violation is not None:
@@ -175,16 +171,17 @@ class ResetController:
     def _limit_violation(self, state: torch.Tensor) -> torch.Tensor | None:
         if not self.protocol.has_state_limits:
             return None
-        p = self.protocol
-        causes = torch.stack(
-            ((state[:, :2].abs() > p.position_limit).any(1), (state[:, 2:].abs() > p.velocity_limit).any(1)), 1
-        )
-        violation = causes.any(1)
-        self._violation_causes = causes
+        position, velocity = self._violations(state)
+        violation = position | velocity
         self._calls_without_violation = torch.where(violation, 0, self._calls_without_violation + 1)
         return violation
 
-    def _start_resets(self, start: torch.Tensor, violation: torch.Tensor | None, t: float) -> None:
+    def _violations(self, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Per row of ``state`` [R, 4], whether |q| > ``position_limit`` and whether |q̇| > ``velocity_limit``."""
+        p = self.protocol
+        return (state[:, :2].abs() > p.position_limit).any(1), (state[:, 2:].abs() > p.velocity_limit).any(1)
+
+    def _start_resets(self, start: torch.Tensor, violation: torch.Tensor | None, t: float, state: torch.Tensor) -> None:
         trials = torch.nonzero(start).squeeze(1)  # index ops on the few starting trials, not [N]-wide masks
         targets = self.schedule.targets
         self.pid.set_goal(trials, targets[trials, self.n_resets[trials].clamp(max=targets.shape[1] - 1)])
@@ -195,9 +192,8 @@ class ResetController:
             forced = trials[violation[trials]]
             scheduled = trials[~violation[trials]]
             if len(forced):
-                causes = self._violation_causes[forced].long()
-                self.forced_resets[forced] += causes
-                self._forced_events.append((t, forced, causes))
+                causes = torch.stack(self._violations(state[forced]), 1)
+                self._forced_events.append((t, forced.tolist(), causes.tolist()))
                 # GPTC-V2 inserts t at k and adds t − reset_times[k − 1] (t itself for k = 0) to all later times
                 first = self.n_resets[forced] == 0
                 delay = torch.where(first, t, t - self._previous_reset_time[forced])
@@ -212,13 +208,20 @@ class ResetController:
         self._events.append((t, trials, True))
 
     # ------------------------------------------------------------------------------------------------- records
+    @property
+    def forced_resets(self) -> np.ndarray:
+        """[N, 2] int: the resets so far that a limit violation forced, by cause (:data:`FORCED_RESET_CAUSES`:
+        column 0 the position limit |q| > ``position_limit``, column 1 the velocity limit |q̇| > ``velocity_limit``;
+        a reset that both limits force counts in both)."""
+        return self.forced_reset_counts()
+
     def forced_reset_counts(self, until: np.ndarray | None = None) -> np.ndarray:
-        """``forced_resets`` as numpy [N, 2], counting only the resets forced before ``until`` [N] (s; NaN or inf:
-        no bound), e.g. a trial's safety abort, after which the run is over."""
+        """:attr:`forced_resets`, counting only the resets forced before ``until`` [N] (s; NaN or inf: no bound),
+        e.g. a trial's safety abort, after which the run is over."""
         counts = np.zeros((self.n_trials, 2), dtype=np.int64)
         bound = np.full(self.n_trials, np.inf) if until is None else np.nan_to_num(until, nan=np.inf)
         for t, trials, causes in self._forced_events:
-            for i, cause in zip(trials.tolist(), causes.tolist()):
+            for i, cause in zip(trials, causes):
                 if t < bound[i]:
                     counts[i] += cause
         return counts

@@ -21,6 +21,7 @@ __all__ = [
     "combine_moments",
     "encode_angles",
     "encode_observation",
+    "fold_angles",
     "normalize_observation",
     "normalize_velocity",
     "observation_dim",
@@ -54,6 +55,13 @@ def _check_encoding(encoding: str) -> None:
 def wrap_to_pi(x: torch.Tensor) -> torch.Tensor:
     """Wrap angles to [−π, π)."""
     return torch.remainder(x + math.pi, TWO_PI) - math.pi
+
+
+def fold_angles(q: torch.Tensor, limit: float) -> torch.Tensor:
+    """``q`` moved by whole turns to within ±``limit`` where it lies beyond: ``q − sign(q)·2π·⌈(|q| − limit)/2π⌉``
+    (``limit`` ≥ π, so the result is in [−limit, limit]); angles inside are returned as they are."""
+    turns = torch.ceil((q.abs() - limit).clamp(min=0) / TWO_PI)
+    return q - torch.sign(q) * TWO_PI * turns
 
 
 def wrap_angle_realaigym(q: torch.Tensor) -> torch.Tensor:

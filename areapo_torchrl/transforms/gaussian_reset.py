@@ -11,8 +11,9 @@ from tensordict.utils import NestedKey
 from torchrl.envs import Transform
 
 from areapo_torchrl.transforms._common import RandomTransformMixin, _is_number, as_float_vector, cast_buffer
+from areapo_torchrl.transforms.functional import fold_angles
 
-__all__ = ["RESET_PRESETS", "GaussianReset", "fold_angles", "resolve_reset_std"]
+__all__ = ["RESET_PRESETS", "GaussianReset", "check_angle_limit", "resolve_reset_std"]
 
 #: Named reset distributions (mean, std) around the hanging position x = 0:
 #: ``icra2025_text`` — the ICRA 2025 report's text, σ = 6.0; ``icra2025_table`` — its Table I, "reset noise
@@ -24,11 +25,16 @@ RESET_PRESETS: dict[str, tuple[tuple[float, ...], float]] = {
 }
 
 
-def fold_angles(q: torch.Tensor, limit: float) -> torch.Tensor:
-    """``q`` moved by whole turns to within ±``limit`` where it lies beyond: ``q − sign(q)·2π·⌈(|q| − limit)/2π⌉``
-    (``limit`` ≥ π, so the result is in [−limit, limit]); angles inside are returned as they are."""
-    turns = torch.ceil((q.abs() - limit).clamp(min=0) / (2 * math.pi))
-    return q - torch.sign(q) * (2 * math.pi) * turns
+def check_angle_limit(value: float | None, name: str) -> float | None:
+    """``value`` as a float (None passes): a bound on unwrapped angles that episodes start inside, so ≥ π (rad)
+    and finite; anything else is a ValueError naming ``name``."""
+    if value is None:
+        return None
+    if not (_is_number(value) and math.pi <= value < math.inf):
+        raise ValueError(
+            f"{name} must be None or a finite number >= π (rad: episodes start inside it), got {value!r}"
+        )
+    return float(value)
 
 
 def resolve_reset_std(std: float | Sequence[float] | str) -> float | Sequence[float]:
@@ -83,14 +89,10 @@ class GaussianReset(RandomTransformMixin, Transform):
         seed: int | None = None,
         generator: torch.Generator | None = None,
     ):
-        if angle_limit is not None and not (_is_number(angle_limit) and math.pi <= angle_limit < math.inf):
-            raise ValueError(
-                f"angle_limit must be None or a finite number >= π (rad: a bound that whole turns can reach), "
-                f"got {angle_limit!r}"
-            )
+        angle_limit = check_angle_limit(angle_limit, "angle_limit")
         super().__init__(in_keys=[], out_keys=[])
         self.state_key = state_key
-        self.angle_limit = None if angle_limit is None else float(angle_limit)
+        self.angle_limit = angle_limit
         self.register_buffer("mean", torch.tensor(as_float_vector("reset mean", mean, 4), dtype=torch.float64))
         self.register_buffer(
             "std", torch.tensor(as_float_vector("reset std", std, 4, min_value=0.0), dtype=torch.float64)
