@@ -137,6 +137,19 @@ def test_position_limit_terminates_and_penalises_rows_past_3_5_pi():
     # the velocity limit ignores these (its speed is 0), and the position limit ignores speeds
     assert not VelocityLimit(20.0).violation(state).any()
     assert not PositionLimit().violation(torch.tensor([[0.0, 0.0, 30.0, -30.0]])).any()
+    # switched off (a schedule's +∞) and on again, with another penalty: the same rows, the new penalty
+    limit_transform = env.transform
+    limit_transform.set_limit(math.inf)
+    off = env.step(td.set("action", torch.zeros(3, 1)))["next"]
+    assert not off["terminated"].any() and off["reward"].squeeze(-1).tolist() == [0.0, 0.0, 0.0]
+    limit_transform.set_limit(limit)
+    limit_transform.set_penalty(2.0)
+    on = env.step(td.set("action", torch.zeros(3, 1)))["next"]
+    assert on["reward"].squeeze(-1).tolist() == [0.0, -2.0, -2.0]
+    with pytest.raises(ValueError, match=r"position limit must be a number > 0 \(rad\) or inf \(off\), got -1"):
+        limit_transform.set_limit(-1.0)
+    with pytest.raises(ValueError, match=r"position-limit penalty must be a finite number >= 0, got inf"):
+        limit_transform.set_penalty(math.inf)
 
 
 @pytest.mark.parametrize(
@@ -231,9 +244,13 @@ def test_position_limit_from_the_config():
         ("env.passive_torque_limit=-0.5", "env.passive_torque_limit"),
         ("env.velocity_limit.limit=0", "env.velocity_limit.limit"),
         ("env.velocity_limit.penalty=-1", "env.velocity_limit.penalty"),
-        ("env.position_limit.limit=-1", r"env.position_limit.limit.*null or a number > 0 \(rad\)"),
-        ("env.position_limit.limit=3.0", r"env.position_limit.limit must be >= π .* got 3.0"),
+        ("env.position_limit.limit=-1", r"position_limit.limit: must be a number >= π \(rad.* or inf \(off\), got -1"),
+        ("env.position_limit.limit=3.0", r"env.position_limit.limit: must be a number >= π .* got 3.0"),
+        ("env.position_limit.limit={kind:steps,values:[inf,3.0],at:[9]}", r"position_limit.limit.values\[1\]: .*3.0"),
+        ("env.position_limit.limit={kind:linear,start:inf,end:11.0}", r"position_limit.limit.start: must be a finite"),
+        ("env.velocity_limit.limit=-inf", r"env.velocity_limit.limit: must be a finite number or inf"),
         ("env.position_limit.penalty=-1", "env.position_limit.penalty"),
+        ("env.position_limit.penalty={kind:steps,values:[0.0,-1.0],at:[9]}", r"position_limit.penalty.values\[1\]"),
         ("env.encoding=polar", r"env.encoding.*trig_unwrapped"),
     ],
 )

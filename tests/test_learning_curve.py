@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import importlib.util
+import math
 import re
 import sys
 from pathlib import Path
@@ -64,6 +65,25 @@ def test_log_refuses_other_columns_than_its_first_row(tmp_path):
         EvaluationLog(run / EVALUATIONS_CSV).write(frames=1, iteration=1, wall_time_s=1.0, scores={"score": 0.2})
     with pytest.raises(ValueError, match=r"run columns.*\['frames'\]"):
         EvaluationLog(tmp_path / "other.csv").write(frames=1, iteration=1, wall_time_s=1.0, scores={"frames": 2})
+
+
+def test_a_log_gains_new_columns_once_and_keeps_its_rows(tmp_path):
+    run = _write_run(tmp_path / "run", [0.1, 0.3])
+    before = (run / EVALUATIONS_CSV).read_text()
+    log = EvaluationLog(run / EVALUATIONS_CSV)  # a resumed run whose evaluator returns one metric more
+    log.write(frames=3_000_000, iteration=366, wall_time_s=180.0, scores={"score": 0.5, "uptime": 30.0, "forced": 2})
+    log.write(frames=4_000_000, iteration=488, wall_time_s=240.0, scores={"score": 0.6, "uptime": 36.0, "forced": 0})
+    lines = (run / EVALUATIONS_CSV).read_text().splitlines()
+    assert lines[0] == "frames,iteration,wall_time_s,score,uptime,forced" and len(lines) == 5
+    assert lines[1:3] == [line + ",nan" for line in before.splitlines()[1:]]
+    rows = read_evaluation_log(run)
+    assert [r["score"] for r in rows] == [0.1, 0.3, 0.5, 0.6] and math.isnan(rows[0]["forced"])
+    assert [r["forced"] for r in rows[2:]] == [2.0, 0.0]
+    assert not list(run.glob(".*migrating"))
+    # a metric dropped (not only added) is still refused, and the log is left as it was
+    with pytest.raises(ValueError, match=r"columns .*differ from the log's"):
+        EvaluationLog(run / EVALUATIONS_CSV).write(frames=5, iteration=1, wall_time_s=1.0, scores={"forced": 1})
+    assert len((run / EVALUATIONS_CSV).read_text().splitlines()) == 5
 
 
 def test_reading_a_bad_log_names_the_file(tmp_path):

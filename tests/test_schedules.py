@@ -20,7 +20,14 @@ from areapo_torchrl.training.scheduled_values import (
     run_schedules,
 )
 from areapo_torchrl.training.schedules import ScheduleError, parse_schedule, schedule_problems
-from areapo_torchrl.transforms import BernoulliTruncation, DisturbanceReset, QuadraticCostReward, UptimeBonus
+from areapo_torchrl.transforms import (
+    BernoulliTruncation,
+    DisturbanceReset,
+    PositionLimit,
+    QuadraticCostReward,
+    UptimeBonus,
+    VelocityLimit,
+)
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 
@@ -108,6 +115,20 @@ def test_bad_specs_name_the_field(spec, message):
         parse_schedule(spec, name="x", until=100)
 
 
+def test_an_infinite_value_only_where_allowed_and_never_at_a_linear_end():
+    off_then_on = {"kind": "steps", "values": [math.inf, 11.0], "at": [100]}
+    schedule = parse_schedule(off_then_on, name="limit", infinite=True)
+    assert [schedule.value(f) for f in (0, 99, 100)] == [math.inf, math.inf, 11.0]
+    assert (schedule.lowest(), schedule.highest()) == (11.0, math.inf)
+    assert parse_schedule(math.inf, name="limit", infinite=True).value(5) == math.inf
+    with pytest.raises(ScheduleError, match=r"^limit\.values\[0\]: must be a finite number, got inf"):
+        parse_schedule(off_then_on, name="limit")
+    with pytest.raises(ScheduleError, match=r"^limit\.start: must be a finite number, got inf"):
+        parse_schedule({"kind": "linear", "start": math.inf, "end": 11.0}, name="limit", until=10, infinite=True)
+    with pytest.raises(ScheduleError, match=r"^limit: must be a finite number or inf \(off; \.inf in YAML\), got -inf"):
+        parse_schedule(-math.inf, name="limit", infinite=True)
+
+
 def test_a_vector_schedule_needs_vectors_of_its_size():
     with pytest.raises(ScheduleError, match=r"^q\.end: must be a list of 4 finite numbers"):
         parse_schedule({"kind": "linear", "start": [1, 2, 3, 4], "end": [1, 2, 3]}, name="q", size=4, until=9)
@@ -155,10 +176,16 @@ def test_every_scheduled_value_reaches_its_part():
             "env.disturbance_reset.probability={kind:linear,start:0.0,end:0.8,until:1000}",
             "~env.reward.q",
             "+env.reward.q={kind:linear,start:[100,100,4,2],end:[0,0,4,2],until:1000}",
+            "env.velocity_limit.limit={kind:steps,values:[inf,20.0],at:[500]}",
+            "env.velocity_limit.penalty={kind:linear,start:0.0,end:10.0,until:1000}",
+            "env.position_limit.limit={kind:linear,start:30.0,end:11.0,until:1000}",
+            "env.position_limit.penalty=5.0",
         ]
     )
-    # built at each schedule's largest value: the uptime bonus, 0 at the start, is in the env
+    # built at each schedule's largest value: the uptime bonus, 0 at the start, is in the env; a limit's bound at
+    # its smallest: both limits are there, though the velocity limit is off (+∞) until frame 500
     assert build_value(cfg, "env.reward.uptime_bonus") == 1.0 and build_value(cfg, "algo.lr") == 1e-3
+    assert build_value(cfg, "env.velocity_limit.limit") == 20.0 and build_value(cfg, "env.position_limit.limit") == 11.0
     env = make_env(cfg, num_envs=2)
     actor, critic = make_actor_critic(cfg, env)
     estimator = make_estimator(cfg, critic)
@@ -174,6 +201,9 @@ def test_every_scheduled_value_reaches_its_part():
     assert (reward.alpha, reward.r_weight, bonus.bonus) == (1e-4, 1.0, 1.0)
     assert reward.q_weights.tolist() == [50.0, 50.0, 4.0, 2.0]
     assert disturbance.probability == pytest.approx(0.4)
+    velocity_limit, position_limit = _transform(env, VelocityLimit), _transform(env, PositionLimit)
+    assert (velocity_limit.limit, velocity_limit.penalty) == (20.0, 5.0)
+    assert (position_limit.limit, position_limit.penalty) == (20.5, 5.0)
     assert metrics == pytest.approx(
         {
             "train/lr": 5.5e-4,
@@ -188,10 +218,15 @@ def test_every_scheduled_value_reaches_its_part():
             "env/uptime_bonus": 1.0,
             "env/randomization_scale": 1.0,
             "env/disturbance_reset": 0.4,
+            "env/velocity_limit": 20.0,
+            "env/velocity_limit_penalty": 5.0,
+            "env/position_limit": 20.5,
+            "env/position_limit_penalty": 5.0,
         }
     )
     schedules.apply(0, optimizer, estimator, env)
     assert (bonus.bonus, estimator.tau, truncation.p, disturbance.probability) == (0.0, 1.5, 0.01, 0.0)
+    assert (velocity_limit.limit, velocity_limit.penalty, position_limit.limit) == (math.inf, 0.0, 30.0)
     # the env's reward follows: with b = 0 the bonus transform adds nothing
     rollout = env.rollout(3, break_when_any_done=False)
     state, torque = rollout.get(("next", "state")), rollout.get(("next", "applied_torque"))
@@ -250,3 +285,22 @@ def test_extending_a_schedule_checks_every_trained_batch_and_only_scheduled_fiel
         saved.extended_by(more, ["env.p_trunc"], trained_frames=4096, frames_per_batch=1024).values(8192)["env.p_trunc"]
         == 0.02
     )
+
+
+def test_a_limit_switched_on_late_extends_a_run_without_it_and_old_checkpoints_keep_their_limits():
+    unlimited = _config(["algo.total_frames=8192"])
+    assert build_value(unlimited, "env.position_limit.limit") is None  # null: no PositionLimit in the env
+    saved = RunSchedules.from_config(unlimited)
+    assert saved.values(0)["env.position_limit.limit"] == math.inf
+    late = ["env.position_limit.limit={kind:steps,values:[inf,11.0],at:[4096]}", "env.position_limit.penalty=0.0"]
+    later = RunSchedules.from_config(_config(["algo.total_frames=8192", *late]))
+    extended = saved.extended_by(later, ["env.position_limit.limit"], trained_frames=4096, frames_per_batch=1024)
+    assert [extended.values(f)["env.position_limit.limit"] for f in (3072, 4096)] == [math.inf, 11.0]
+    with pytest.raises(ValueError, match=r"env\.position_limit\.limit .*gives 11\.0 at frame 4096"):
+        saved.extended_by(later, ["env.position_limit.limit"], trained_frames=5120, frames_per_batch=1024)
+    # a checkpoint saved before the limits were scheduled resumes with the limit its config trained with
+    limited = _config(["algo.total_frames=8192", "env.position_limit.limit=11.0", "env.position_limit.penalty=10.0"])
+    state = {k: v for k, v in RunSchedules.from_config(limited).state_dict().items() if "_limit." not in k}
+    assert RunSchedules.from_state_dict(state, limited).values(0)["env.position_limit.limit"] == 11.0
+    assert RunSchedules.from_state_dict(state, limited).values(0)["env.position_limit.penalty"] == 10.0
+    assert RunSchedules.from_state_dict(state).values(0)["env.position_limit.limit"] == math.inf  # no config: off

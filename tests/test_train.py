@@ -630,7 +630,9 @@ def test_smoke_experiment_runs_from_the_command_line(tmp_path):
     ):  # the last one: the logged config
         assert metric.encode() in record, metric
     assert (run_dir / ".hydra" / "config.yaml").is_file()
-    assert _csv_header(run_dir) == ["frames", "iteration", "wall_time_s", "score", "uptime", "n_swingups"]
+    assert _csv_header(run_dir) == [
+        "frames", "iteration", "wall_time_s", "score", "uptime", "n_swingups", "forced_position", "forced_velocity"
+    ]
     assert [r["frames"] for r in read_evaluation_log(run_dir)] == [1024, 2048]
     for name in ("last.pt", "best.pt"):
         state = load_checkpoint(run_dir / "checkpoints" / name)

@@ -80,3 +80,14 @@ def test_the_training_evaluator_runs_a_two_output_policy_under_the_hardware_prot
     assert scores["hardware_2025"] == pytest.approx(expected, abs=1e-12) and expected > 0.1
     assert scores["sim_2025"] != scores["hardware_2025"]
     assert torch.isfinite(torch.tensor(list(scores.values()))).all()
+
+
+def test_the_training_evaluator_counts_the_resets_a_limit_forced():
+    """The shipped nominal acrobot passes the position limit once on seed 1 (at 17.73 s; docs/hardware_stage.md):
+    the training evaluator logs it per trial beside the score, and the simulation protocol has no such limit."""
+    bundle = load_controller("pretrained:acrobot-hardware", "acrobot").to_bundle()
+    overrides = [*TINY, "eval.kind=realai", "eval.seeds=[1]", "eval.duration=20.0", "robot=acrobot"]
+    hardware = make_evaluator(_config([*overrides, "eval.protocol=hardware_2025"]))(bundle, None)
+    simulation = make_evaluator(_config([*overrides, "eval.protocol=sim_2025"]))(bundle, None)
+    assert (hardware["forced_position"], hardware["forced_velocity"]) == (1.0, 0.0)
+    assert (simulation["forced_position"], simulation["forced_velocity"]) == (0.0, 0.0)

@@ -3,10 +3,13 @@
 Columns, in this order: ``frames``, ``iteration``, ``wall_time_s`` (wall-clock seconds since the run's set-up
 finished; a resumed run continues from its checkpoint's value, or from 0 when the checkpoint has none, as those
 written before this log existed), then the evaluator's metrics in
-the order it returns them (``eval.kind=realai``: ``score``, ``uptime``, ``n_swingups``; ``mean_reward``:
-``score``, ``mean_reward``). The header is written with the first row; every row is appended, flushed and
-fsynced as it is written, so a crash loses nothing already logged. :func:`read_evaluation_log` reads a log back
-(e.g. for :func:`areapo_torchrl.evaluation.plots.plot_learning_curve`).
+the order it returns them (``eval.kind=realai``: ``score``, ``uptime``, ``n_swingups``, ``forced_position``,
+``forced_velocity``; ``mean_reward``: ``score``, ``mean_reward``). The header is written with the first row; every
+row is appended, flushed and fsynced as it is written, so a crash loses nothing already logged.
+:func:`read_evaluation_log` reads a log back (e.g. for :func:`areapo_torchrl.evaluation.plots.plot_learning_curve`).
+
+A resumed run whose evaluator returns metrics that the log lacks (a log written before ``forced_position`` and
+``forced_velocity`` existed) rewrites the log once, atomically, with the new columns, ``nan`` in the rows before.
 """
 
 from __future__ import annotations
@@ -37,7 +40,8 @@ class EvaluationLog:
     """Appends one row per evaluation to the csv at ``path`` (header with the first row; the module docstring).
 
     The columns are fixed by the first row (or by the header of a non-empty file already at ``path``); a later
-    evaluation that returns other metrics raises ValueError rather than shift the columns.
+    evaluation that returns other metrics raises ValueError rather than shift the columns, unless it only adds
+    columns to a log that already exists: that log is migrated (module docstring).
     """
 
     def __init__(self, path: str | os.PathLike) -> None:
@@ -56,6 +60,8 @@ class EvaluationLog:
             existing = self._existing_header()
             write_header = existing is None
             self.columns = tuple(row) if existing is None else existing
+            if existing is not None and set(existing) < set(row):
+                self._add_columns(tuple(row))
         if tuple(row) != self.columns:
             raise ValueError(
                 f"{self.path}: this evaluation's columns {list(row)} differ from the log's {list(self.columns)}"
@@ -67,6 +73,21 @@ class EvaluationLog:
             writer.writerow(row.values())
             file.flush()
             os.fsync(file.fileno())
+
+    def _add_columns(self, columns: tuple[str, ...]) -> None:
+        """Rewrites the log with ``columns`` (a superset of its own), ``nan`` where its rows lack one; atomically:
+        the old log stays whole until the new one replaces it."""
+        with self.path.open(newline="") as file:
+            rows = list(csv.DictReader(file))
+        staging = self.path.with_name(f".{self.path.name}.migrating")
+        with staging.open("w", newline="") as file:
+            writer = csv.writer(file)
+            writer.writerow(columns)
+            writer.writerows([row.get(name, "nan") for name in columns] for row in rows)
+            file.flush()
+            os.fsync(file.fileno())
+        os.replace(staging, self.path)
+        self.columns = columns
 
     def _existing_header(self) -> tuple[str, ...] | None:
         if not self.path.is_file() or self.path.stat().st_size == 0:

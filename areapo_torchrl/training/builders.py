@@ -74,8 +74,8 @@ def env_kwargs(cfg: DictConfig) -> dict[str, Any]:
         "uptime_bonus": build_value(cfg, "env.reward.uptime_bonus"),
         "uptime_height": float(env.reward.uptime_height),
         "passive_torque_limit": float(env.get("passive_torque_limit", 0.0)),
-        **_joint_limit_kwargs(env, "velocity_limit"),
-        **_joint_limit_kwargs(env, "position_limit"),
+        **_joint_limit_kwargs(cfg, "velocity_limit"),
+        **_joint_limit_kwargs(cfg, "position_limit"),
         "randomization": _randomization_ranges(env),
         "randomization_scale": build_value(cfg, "env.randomization.scale"),
         "observation_noise": tuple(
@@ -92,13 +92,13 @@ def env_kwargs(cfg: DictConfig) -> dict[str, Any]:
     }
 
 
-def _joint_limit_kwargs(env: DictConfig, name: str) -> dict[str, Any]:
-    """``{name, name_terminate, name_penalty}`` of ``make_training_env`` from ``env.<name>`` (absent: no limit)."""
-    limit = env.get(name) or {}
+def _joint_limit_kwargs(cfg: DictConfig, name: str) -> dict[str, Any]:
+    """``{name, name_terminate, name_penalty}`` of ``make_training_env`` from ``env.<name>`` (absent: no limit;
+    scheduled: the smallest bound and the largest penalty, which :class:`RunSchedules` then sets per batch)."""
     return {
-        name: None if limit.get("limit") is None else float(limit["limit"]),
-        f"{name}_terminate": bool(limit.get("terminate", True)),
-        f"{name}_penalty": float(limit.get("penalty", 0.0)),
+        name: build_value(cfg, f"env.{name}.limit"),
+        f"{name}_terminate": bool((cfg.env.get(name) or {}).get("terminate", True)),
+        f"{name}_penalty": build_value(cfg, f"env.{name}.penalty"),
     }
 
 

@@ -116,17 +116,26 @@ class _Checker:
         )
 
     def schedule(
-        self, name: str, ok: Callable[[float], bool], allowed: str, *, size: int | None = None, until: Any = None
+        self,
+        name: str,
+        ok: Callable[[float], bool],
+        allowed: str,
+        *,
+        size: int | None = None,
+        until: Any = None,
+        infinite: bool = False,
     ) -> None:
         """A value that may follow a schedule over frames (``training.schedules``): a number (a list of ``size``
-        numbers) or a schedule mapping, whose every value must satisfy ``ok``."""
+        numbers; +∞ too if ``infinite``) or a schedule mapping, whose every value must satisfy ``ok``."""
         value = self.get(name)
         if value is _MISSING:
             self.errors.append(f"{name}: missing (expected {allowed} or a schedule of them)")
             return
         spec = OmegaConf.to_container(value, resolve=True) if isinstance(value, (DictConfig, ListConfig)) else value
         until = until if _is_int(until) and until > 0 else None
-        self.errors.extend(schedule_problems(spec, name=name, size=size, ok=ok, allowed=allowed, until=until))
+        self.errors.extend(
+            schedule_problems(spec, name=name, size=size, ok=ok, allowed=allowed, until=until, infinite=infinite)
+        )
 
     def floats(self, name: str, length: int, ok: Callable[[float], bool], allowed: str) -> Any:
         return self.check(
@@ -238,20 +247,19 @@ def validate_config(cfg: DictConfig) -> DictConfig:
         lambda v: _is_number(v) and 0 <= v <= 6,
         "a number in [0, 6] (N m on the passive joint; 0 = one action, on the actuated joint)",
     )
-    for name, unit in (("velocity_limit", "rad/s"), ("position_limit", "rad")):
-        c.check(f"env.{name}.limit", lambda v: v is None or (_is_number(v) and v > 0), f"null or a number > 0 ({unit})")
+    joint_limits = (
+        ("velocity_limit", lambda v: v > 0, "a number > 0 (rad/s) or inf (off)"),
+        ("position_limit", lambda v: v >= math.pi, "a number >= π (rad: episodes start inside it) or inf (off)"),
+    )
+    for name, ok, allowed in joint_limits:
+        if c.get(f"env.{name}.limit") is not None:
+            c.schedule(f"env.{name}.limit", ok, allowed, until=total_frames, infinite=True)
         terminate = c.boolean(f"env.{name}.terminate")
-        penalty = c.non_negative(f"env.{name}.penalty")
-        if c.get(f"env.{name}.limit") is not None and terminate is False and penalty == 0:
+        c.schedule(f"env.{name}.penalty", lambda v: v >= 0, "a finite number >= 0", until=total_frames)
+        if c.get(f"env.{name}.limit") is not None and terminate is False and c.get(f"env.{name}.penalty") == 0:
             c.errors.append(
                 f"env.{name}: a limit with terminate=false and penalty=0 does nothing; set one of them, or limit=null"
             )
-    position_limit = c.get("env.position_limit.limit")
-    if _is_number(position_limit) and position_limit < math.pi:
-        c.errors.append(
-            f"env.position_limit.limit must be >= π (episodes start inside it, moved by whole turns), "
-            f"got {position_limit!r}"
-        )
     _check_randomization(c)
     c.non_negative("env.observation_noise.angle_std")
     c.non_negative("env.observation_noise.velocity_std")
@@ -334,7 +342,8 @@ def _changes(value: Any, name: str, total_frames: Any) -> bool:
     until = total_frames if _is_int(total_frames) and total_frames > 0 else None
     try:
         spec = OmegaConf.to_container(value, resolve=True)
-        return not parse_schedule(spec, name=name, size=_ENV_SCHEDULES[name].size, until=until).is_constant
+        field = _ENV_SCHEDULES[name]
+        return not parse_schedule(spec, name=name, size=field.size, until=until, infinite=field.limit).is_constant
     except ValueError:
         return False
 

@@ -25,6 +25,7 @@ from torchrl.modules import ProbabilisticActor
 from areapo_torchrl.checkpoint import capture_global_rng_state, restore_global_rng_state
 from areapo_torchrl.envs.factory import observation_normalizer
 from areapo_torchrl.evaluation import evaluate, load_controller
+from areapo_torchrl.evaluation.reset_controller import FORCED_RESET_CAUSES
 from areapo_torchrl.training.builders import make_env
 
 __all__ = ["Evaluator", "MeanRewardEvaluator", "RealAIEvaluator", "make_evaluator"]
@@ -72,7 +73,8 @@ class MeanRewardEvaluator(_PreservesRNG):
 
 class RealAIEvaluator(_PreservesRNG):
     """Mean RealAI score of ``eval.protocol`` (:func:`areapo_torchrl.evaluation.evaluate`) over ``eval.seeds``, with
-    the mean uptime and number of swing-ups."""
+    the mean uptime, number of swing-ups, and resets forced by the position and the velocity limit (per trial; 0
+    under a protocol without state limits)."""
 
     name = "realai"
 
@@ -85,10 +87,12 @@ class RealAIEvaluator(_PreservesRNG):
 
     def run(self, bundle: dict[str, Any], actor: ProbabilisticActor) -> dict[str, float]:
         result = evaluate(load_controller(bundle, self.robot), self.robot, self.seeds, **self.kwargs)
+        forced = result.forced_resets.mean(axis=0)
         return {
             "score": result.mean_score,
             "uptime": float(result.uptime.mean()),
             "n_swingups": float(result.n_swingups.mean()),
+            **{f"forced_{cause}": float(n) for cause, n in zip(FORCED_RESET_CAUSES, forced)},
         }
 
 

@@ -3,12 +3,17 @@
 :data:`SCHEDULED_FIELDS`: the Adam learning rate ``algo.lr`` (every param group), the entropy temperature
 ``algo.tau`` (the estimator's τ), and the env's ``env.p_trunc`` (:class:`BernoulliTruncation`), reward weights
 ``env.reward.alpha`` / ``q`` / ``r`` (:class:`QuadraticCostReward`), uptime bonus ``env.reward.uptime_bonus``
-(:class:`UptimeBonus`), the domain randomisation's scale ``env.randomization.scale`` (:class:`PlantRandomization`) and
-the disturbance-reset probability ``env.disturbance_reset.probability`` (:class:`DisturbanceReset`).
-Each is a plain value or a schedule (:mod:`areapo_torchrl.training.schedules`).
+(:class:`UptimeBonus`), the domain randomisation's scale ``env.randomization.scale`` (:class:`PlantRandomization`),
+the disturbance-reset probability ``env.disturbance_reset.probability`` (:class:`DisturbanceReset`), and the joint
+limits' bounds and penalties ``env.velocity_limit.limit`` / ``.penalty`` (:class:`VelocityLimit`) and
+``env.position_limit.limit`` / ``.penalty`` (:class:`PositionLimit`).
+Each is a plain value or a schedule (:mod:`areapo_torchrl.training.schedules`). A limit's bound may be +∞ (``.inf``;
+``null`` means +∞ throughout): no limit, so ``{kind: steps, values: [.inf, 11.0], at: [f1]}`` switches a limit on
+at frame ``f1``.
 
 The env is built with each scheduled value's largest (so that a transform the schedule ever needs, omitted at 0,
-is there); :meth:`RunSchedules.apply` then sets every value for the frames collected so far, before each batch.
+is there), a limit's bound with its smallest (the transform is there unless the bound is +∞ throughout);
+:meth:`RunSchedules.apply` then sets every value for the frames collected so far, before each batch.
 A checkpoint saves the run's resolved schedules (``"schedules"``), so a resumed run follows the same ones, except
 that it may *extend* the schedule of any field of :data:`RESUME_MAY_EXTEND` (all of them): a new schedule that gives
 the same value at every batch the checkpoint has trained (e.g. ``{kind: steps, values: [5e-4, 1e-4], at: [f1]}``
@@ -18,11 +23,14 @@ fields too: the resumed env is built from the new schedule's largest value, and 
 omitted at 0 (the uptime bonus) adds exactly 0 wherever the two schedules agree. The one exception is a truncation
 probability extended from a constant 0: its transform would draw from the env's generator, which the checkpoint's
 run did not, so that resume is refused; so is a randomisation scale extended from a constant 0 (no randomisation
-transform, and a base env without per-env parameters).
+transform, and a base env without per-env parameters). A limit extended from +∞ adds its transform, which draws
+nothing and acts only where the new bound is finite. A checkpoint written before a field was scheduled resumes with
+that field's value from its own config.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -38,8 +46,10 @@ from areapo_torchrl.transforms import (
     BernoulliTruncation,
     DisturbanceReset,
     PlantRandomization,
+    PositionLimit,
     QuadraticCostReward,
     UptimeBonus,
+    VelocityLimit,
 )
 
 if TYPE_CHECKING:
@@ -61,14 +71,17 @@ __all__ = [
 class ScheduledField:
     """A config field that may follow a schedule: its name, the metric it is logged as, its size (None for a
     number, else the length of a list), whether the transform it sets, which the env factory leaves out at 0,
-    draws random numbers (from the base env's generator, so that adding it changes every later draw), and, for a
-    field added after checkpoints first saved schedules, the constant that reproduces those checkpoints' runs."""
+    draws random numbers (from the base env's generator, so that adding it changes every later draw), for a
+    field added to the config after checkpoints first saved schedules, the constant that reproduces those
+    checkpoints' runs, and whether it is a joint limit's bound (``null`` and +∞ mean no limit; the env is built
+    with its smallest value)."""
 
     name: str
     metric: str
     size: int | None = None
     transform_draws: bool = False
     added_default: Value | None = None
+    limit: bool = False
 
     @property
     def is_env(self) -> bool:
@@ -85,7 +98,13 @@ SCHEDULED_FIELDS: tuple[ScheduledField, ...] = (
     ScheduledField("env.reward.uptime_bonus", "env/uptime_bonus"),
     ScheduledField("env.randomization.scale", "env/randomization_scale", transform_draws=True, added_default=1.0),
     ScheduledField("env.disturbance_reset.probability", "env/disturbance_reset", added_default=0.0),
+    ScheduledField("env.velocity_limit.limit", "env/velocity_limit", limit=True),
+    ScheduledField("env.velocity_limit.penalty", "env/velocity_limit_penalty", added_default=0.0),
+    ScheduledField("env.position_limit.limit", "env/position_limit", limit=True),
+    ScheduledField("env.position_limit.penalty", "env/position_limit_penalty", added_default=0.0),
 )
+# The transform each joint limit's pair of fields sets: its bound and its penalty.
+_JOINT_LIMITS = {"env.velocity_limit": VelocityLimit, "env.position_limit": PositionLimit}
 _FIELDS = {f.name: f for f in SCHEDULED_FIELDS}
 
 # Scheduled fields whose schedule a resumed run may extend (:meth:`RunSchedules.extended_by`): all (module docstring).
@@ -97,19 +116,30 @@ class ScheduleExtensionError(CheckpointError):
 
 
 def _spec(cfg: DictConfig, name: str) -> Any:
-    """Field ``name`` of ``cfg`` as plain data; a field added since the config was written: its ``added_default``."""
+    """Field ``name`` of ``cfg`` as plain data; a field added since the config was written: its ``added_default``
+    (a limit's bound: +∞, as for ``null``)."""
     node = OmegaConf.select(cfg, name)
-    if node is None and _FIELDS[name].added_default is not None:
-        return _FIELDS[name].added_default
+    field = _FIELDS[name]
+    if node is None and field.limit:
+        return math.inf
+    if node is None and field.added_default is not None:
+        return field.added_default
     return OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
 
 
-def build_value(cfg: DictConfig, name: str) -> Value:
-    """The value the part that holds field ``name`` is built with: a plain value as it is, a schedule's largest
-    (element-wise); :meth:`RunSchedules.apply` sets the scheduled one before each batch."""
+def _parse(spec: Any, name: str, *, begin: int = 0, until: int | None = None) -> Schedule:
     field = _FIELDS[name]
-    until = int(cfg.algo.total_frames)
-    return parse_schedule(_spec(cfg, name), name=name, size=field.size, until=until).highest()
+    return parse_schedule(spec, name=name, size=field.size, begin=begin, until=until, infinite=field.limit)
+
+
+def build_value(cfg: DictConfig, name: str) -> Value | None:
+    """The value the part that holds field ``name`` is built with: a plain value as it is, a schedule's largest
+    (element-wise), a limit's bound its smallest (None: +∞ throughout, no limit); :meth:`RunSchedules.apply` sets
+    the scheduled one before each batch."""
+    schedule = _parse(_spec(cfg, name), name, until=int(cfg.algo.total_frames))
+    if not _FIELDS[name].limit:
+        return schedule.highest()
+    return None if schedule.lowest() == math.inf else schedule.lowest()
 
 
 def _transforms(env: EnvBase, kind: type) -> list[Any]:
@@ -134,18 +164,15 @@ class RunSchedules:
         """The config's schedules; a linear/cosine one without ``begin``/``until`` runs from frame ``begin``
         (the run's first) to ``algo.total_frames``."""
         until = int(cfg.algo.total_frames)
-        return cls(
-            {
-                f.name: parse_schedule(_spec(cfg, f.name), name=f.name, size=f.size, begin=begin, until=until)
-                for f in SCHEDULED_FIELDS
-            }
-        )
+        return cls({f.name: _parse(_spec(cfg, f.name), f.name, begin=begin, until=until) for f in SCHEDULED_FIELDS})
 
     @classmethod
-    def from_state_dict(cls, state: Mapping[str, Any]) -> RunSchedules:
-        """Schedules saved by :meth:`state_dict` (a field added since: its ``added_default``, constant)."""
-        specs = {f.name: f.added_default for f in SCHEDULED_FIELDS if f.added_default is not None} | dict(state)
-        return cls({name: parse_schedule(spec, name=name, size=_FIELDS[name].size) for name, spec in specs.items()})
+    def from_state_dict(cls, state: Mapping[str, Any], config: DictConfig | None = None) -> RunSchedules:
+        """Schedules saved by :meth:`state_dict`; a field scheduled only since they were saved: its value in the
+        run's ``config`` (the checkpoint's, where that has it), else its ``added_default`` (a limit's bound: +∞)."""
+        config = OmegaConf.create() if config is None else config
+        specs = {f.name: _spec(config, f.name) for f in SCHEDULED_FIELDS if f.name not in state} | dict(state)
+        return cls({name: _parse(spec, name) for name, spec in specs.items()})
 
     def state_dict(self) -> dict[str, dict[str, Any]]:
         return {name: schedule.to_dict() for name, schedule in self.schedules.items()}
@@ -227,6 +254,10 @@ def _set_env_values(env: EnvBase, values: Mapping[str, Value]) -> None:
         transform.set_scale(values["env.randomization.scale"])
     for transform in _transforms(env, DisturbanceReset):
         transform.set_probability(values["env.disturbance_reset.probability"])
+    for prefix, kind in _JOINT_LIMITS.items():
+        for transform in _transforms(env, kind):
+            transform.set_limit(values[f"{prefix}.limit"])
+            transform.set_penalty(values[f"{prefix}.penalty"])
 
 
 def resume_may_extend(checkpoint: Mapping[str, Any]) -> tuple[str, ...]:
@@ -244,7 +275,7 @@ def run_schedules(cfg: DictConfig, checkpoint: Mapping[str, Any] | None) -> RunS
     if extendable:
         saved_config = OmegaConf.create(checkpoint["config"])
         changed = [name for name in extendable if _spec(cfg, name) != _spec(saved_config, name)]
-        return RunSchedules.from_state_dict(checkpoint["schedules"]).extended_by(
+        return RunSchedules.from_state_dict(checkpoint["schedules"], saved_config).extended_by(
             RunSchedules.from_config(cfg),
             changed,
             trained_frames=int(checkpoint["frames"]),

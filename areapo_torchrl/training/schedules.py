@@ -16,7 +16,9 @@ With ``w = clip((f − f0) / (f1 − f0), 0, 1)`` at frame count ``f``:
 
 ``begin`` / ``until`` default to the run's first and last frame (:func:`parse_schedule`'s ``begin``,
 ``until``). Values are floats or tuples of floats (element-wise: ``start``, ``end`` and every ``values`` entry
-then have the same length). See ``docs/training.md``.
+then have the same length), finite unless ``parse_schedule(infinite=True)``: then a constant or a step may be +∞
+(a limit switched off until a frame, ``{kind: steps, values: [.inf, 11.0], at: [f1]}``), while a linear or cosine
+schedule still needs finite ends. See ``docs/training.md``.
 
 Everything here is pure: :func:`parse_schedule` checks a spec and returns a :class:`Schedule`, whose
 ``value(frames)`` (also ``schedule(frames)``) is a function of the frame count alone.
@@ -43,6 +45,9 @@ _KEYS = {
     "cosine": ({"kind", "start", "end"}, {"kind", "start", "end", "begin", "until"}),
     "steps": ({"kind", "values", "at"}, {"kind", "values", "at"}),
 }
+
+
+_OR_INF = " or inf (off; .inf in YAML)"
 
 
 class ScheduleError(ValueError):
@@ -95,6 +100,13 @@ class Schedule:
             return tuple(max(column) for column in zip(*values))
         return max(values)
 
+    def lowest(self) -> Value:
+        """The element-wise smallest value the schedule takes."""
+        values = self.extremes()
+        if isinstance(values[0], tuple):
+            return tuple(min(column) for column in zip(*values))
+        return min(values)
+
     def to_dict(self) -> dict[str, Any]:
         """A plain dict (lists, floats, ints: weights-only loadable) that :func:`parse_schedule` reads back."""
         if self.kind == "constant":
@@ -128,11 +140,14 @@ def _is_frame(x: Any) -> bool:
     return not isinstance(x, bool) and isinstance(x, int) and x >= 0
 
 
-def _as_value(name: str, x: Any, size: int | None) -> Value:
-    """A float (``size`` None) or a tuple of ``size`` floats; raises ScheduleError naming ``name``."""
+def _as_value(name: str, x: Any, size: int | None, infinite: bool = False) -> Value:
+    """A float (``size`` None; +∞ too if ``infinite``) or a tuple of ``size`` finite floats; raises ScheduleError
+    naming ``name``."""
     if size is None:
+        if infinite and not isinstance(x, bool) and isinstance(x, (int, float)) and x == math.inf:
+            return math.inf
         if not _is_number(x):
-            raise ScheduleError(f"{name}: must be a finite number, got {x!r}")
+            raise ScheduleError(f"{name}: must be a finite number{_OR_INF if infinite else ''}, got {x!r}")
         return float(x)
     if isinstance(x, (str, Mapping)) or not isinstance(x, Sequence) or len(x) != size:
         raise ScheduleError(f"{name}: must be a list of {size} finite numbers, got {x!r}")
@@ -148,6 +163,7 @@ def parse_schedule(
     size: int | None = None,
     begin: int = 0,
     until: int | None = None,
+    infinite: bool = False,
 ) -> Schedule:
     """The :class:`Schedule` of a config value ``spec`` (module docstring); ``name`` (the config field) starts
     every error message.
@@ -158,9 +174,10 @@ def parse_schedule(
         size: None for a scalar value, else the length of a vector value.
         begin, until: the frames a linear/cosine schedule runs between when its spec leaves them out (the run's
             first frame and ``algo.total_frames``). ``until`` None makes them required.
+        infinite: a scalar constant or step may also be +∞ (``.inf`` in YAML); a linear/cosine end may not.
     """
     if not isinstance(spec, Mapping):
-        value = _as_value(name, spec, size)
+        value = _as_value(name, spec, size, infinite)
         return Schedule("constant", value, value)
     kind = spec.get("kind")
     if kind not in SCHEDULE_KINDS:
@@ -173,13 +190,13 @@ def parse_schedule(
     if unknown:
         raise ScheduleError(f"{name}: a {kind} schedule takes only {sorted(allowed)}, got unknown keys {unknown}")
     if kind == "constant":
-        value = _as_value(f"{name}.value", spec["value"], size)
+        value = _as_value(f"{name}.value", spec["value"], size, infinite)
         return Schedule("constant", value, value)
     if kind == "steps":
         values, at = spec["values"], spec["at"]
         if isinstance(values, (str, Mapping)) or not isinstance(values, Sequence) or len(values) < 1:
             raise ScheduleError(f"{name}.values: must be a non-empty list of values, got {values!r}")
-        parsed = tuple(_as_value(f"{name}.values[{i}]", v, size) for i, v in enumerate(values))
+        parsed = tuple(_as_value(f"{name}.values[{i}]", v, size, infinite) for i, v in enumerate(values))
         if isinstance(at, (str, Mapping)) or not isinstance(at, Sequence) or len(at) != len(parsed) - 1:
             raise ScheduleError(
                 f"{name}.at: must be a list of {len(parsed) - 1} switch frames (one fewer than values), got {at!r}"
@@ -211,12 +228,13 @@ def schedule_problems(
     ok: Callable[[float], bool],
     allowed: str,
     until: int | None = None,
+    infinite: bool = False,
 ) -> list[str]:
     """Config-validation lines (``name: problem, got value``) for a schedule spec whose every value must satisfy
     ``ok`` (``allowed`` says what that is): the spec's own problems, else each of its start/end/step values that
     fails ``ok``. A linear or cosine schedule is monotone between its ends, so checking those suffices."""
     try:
-        schedule = parse_schedule(spec, name=name, size=size, until=until)
+        schedule = parse_schedule(spec, name=name, size=size, until=until, infinite=infinite)
     except ScheduleError as error:
         return [str(error)]
     problems = []

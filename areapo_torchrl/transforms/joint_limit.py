@@ -60,16 +60,29 @@ class JointLimit(Transform):
             raise ValueError(f"{self.quantity} limit must be a finite number > 0 ({self.unit}), got {limit!r}")
         if not isinstance(terminate, bool):
             raise ValueError(f"terminate must be True or False, got {terminate!r}")
-        if not (_is_number(penalty) and math.isfinite(penalty) and penalty >= 0):
-            raise ValueError(f"{self.quantity}-limit penalty must be a finite number >= 0, got {penalty!r}")
         if not terminate and penalty == 0:
             raise ValueError(
                 f"{type(self).__name__} with terminate=False and penalty=0 does nothing; leave it out instead"
             )
         super().__init__(in_keys=[], out_keys=[])
-        self.limit, self.terminate, self.penalty = float(limit), terminate, float(penalty)
+        self.terminate = terminate
+        self.set_limit(limit)
+        self.set_penalty(penalty)
         self.state_key, self.reward_key = state_key, reward_key
         self.terminated_key, self.done_key = terminated_key, done_key
+
+    def set_limit(self, limit: float) -> None:
+        """Sets the bound (e.g. from a schedule over training frames): a number > 0, or +∞ for no violation at all
+        (the limit switched off)."""
+        if not (_is_number(limit) and limit > 0):
+            raise ValueError(f"{self.quantity} limit must be a number > 0 ({self.unit}) or inf (off), got {limit!r}")
+        self.limit = float(limit)
+
+    def set_penalty(self, penalty: float) -> None:
+        """Sets the penalty c ≥ 0 (e.g. from a schedule over training frames)."""
+        if not (_is_number(penalty) and math.isfinite(penalty) and penalty >= 0):
+            raise ValueError(f"{self.quantity}-limit penalty must be a finite number >= 0, got {penalty!r}")
+        self.penalty = float(penalty)
 
     def violation(self, state: torch.Tensor) -> torch.Tensor:
         """[..., 1] bool: whether states [..., 4] = (q1, q2, q̇1, q̇2) violate the limit."""

@@ -25,12 +25,14 @@ encoding: realaigym       # wrapped angles (q mod 2π − π)/π and normalised 
 passive_torque_limit: 0.0 # τ_p [N m]: 0 = one action, on the actuated joint; > 0 = one action per joint, the passive
                           #   joint's motor up to τ_p (the hardware controllers: 0.5)
 velocity_limit:           # the hardware protocol's limit on |q̇| as a training signal (VelocityLimit); off here
-  limit: null             # v̄ [rad/s]: a step to max|q̇| > v̄ is a violation; null = no limit
+  limit: null             # v̄ [rad/s]: a step to max|q̇| > v̄ is a violation; null = no limit. Bound and penalty may be
+                          #   schedules (inf = off, e.g. {kind: steps, values: [.inf, 20.0], at: [f1]}; docs/training.md)
   terminate: true         # a violation sets terminated (not bootstrapped) and done
   penalty: 0.0            # c: r −= c on a violation
 position_limit:           # the hardware protocol's limit on the unwrapped |q| (3.5π) as a training signal; off here
   limit: null             # q̄ [rad] (>= π), e.g. 10.995574287564276 = 3.5π; null = no limit. Episodes then start inside ±q̄
-                          #   (angles moved by whole turns); use encoding=trig_unwrapped so the policy sees the winding
+                          #   (angles moved by whole turns); use encoding=trig_unwrapped so the policy sees the winding.
+                          #   Bound and penalty may be schedules, like the velocity limit's
   terminate: true         # a violation sets terminated (not bootstrapped) and done
   penalty: 0.0            # c: r −= c on a violation
 randomization:            # domain randomisation (PlantRandomization): each env's plant drawn at every reset as factors
