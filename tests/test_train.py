@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 import os
 import re
 import shlex
@@ -437,6 +438,32 @@ def test_a_resumed_run_may_extend_its_reward_schedules_too(tiny_runs, tmp_path):
     early = compose_config([*TINY, "env.reward.uptime_bonus=1.0", f"resume={half.last_checkpoint}"])
     with pytest.raises(CheckpointError, match=r"env\.reward\.uptime_bonus.*at frame 0"):
         train(early, run_dir=tmp_path / "early")
+
+
+def test_a_resumed_run_may_switch_a_position_limit_on_after_its_frames(tiny_runs, tmp_path):
+    """The 512-frame run (no position limit), as a checkpoint written before the limits were scheduled, resumed with
+    a limit and a penalty that switch on at frame 768: batch for batch the run those schedules give from scratch."""
+    state = load_checkpoint(tiny_runs[1].last_checkpoint)
+    state["schedules"] = {name: s for name, s in state["schedules"].items() if "_limit." not in name}
+    old = tmp_path / "old.pt"
+    torch.save(state, old)
+    late = [
+        *TINY,
+        "env.position_limit.limit={kind:steps,values:[inf,3.2],at:[768]}",
+        "env.position_limit.penalty={kind:steps,values:[0.0,10.0],at:[768]}",
+    ]
+    straight = train(compose_config(late), run_dir=tmp_path / "straight")
+    resumed = train(compose_config([*late, f"resume={old}"]), run_dir=tmp_path / "resumed")
+    assert _without_timing(resumed.history) == _without_timing(straight.history[2:])
+    assert _without_timing(straight.history[:2]) == _without_timing(tiny_runs[1].history)
+    assert [h["env/position_limit"] for h in straight.history] == [math.inf] * 3 + [3.2]
+    a, b = _state(straight.last_checkpoint), _state(resumed.last_checkpoint)
+    for part in ("actor", "critic", "estimator", "obs_norm"):
+        _assert_same_tensors(a[part], b[part])
+    assert b["schedules"]["env.position_limit.limit"] == {"kind": "steps", "values": [math.inf, 3.2], "at": [768]}
+    on_at_once = compose_config([*TINY, "env.position_limit.limit=3.2", f"resume={old}"])
+    with pytest.raises(CheckpointError, match=r"env\.position_limit\.limit .*gives 3\.2 at frame 0.*used inf"):
+        train(on_at_once, run_dir=tmp_path / "at_once")
 
 
 def test_a_checkpoint_older_than_a_config_field_resumes_as_if_it_had_its_default(tiny_runs, tmp_path):

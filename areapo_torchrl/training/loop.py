@@ -124,6 +124,9 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
         )
     total_iterations = done_iterations + remaining_iterations
     remaining_frames = remaining_iterations * frames_per_batch
+    # the values for the run's first frame, before the collector's first reset draws the first episodes (the env
+    # was built with the largest ones, and a randomisation scale or a position limit acts at resets)
+    schedules.apply(done_frames, optimizer, estimator, env)
     with GracefulStop.ignored_by_new_processes():  # a Ctrl-C of the terminal then reaches only this process
         collector = make_collector(cfg, env, actor, total_frames=remaining_frames)
     parts = TrainingParts(env, actor, critic, estimator, optimizer, buffer, collector, schedules)

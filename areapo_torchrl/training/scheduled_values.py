@@ -13,7 +13,8 @@ at frame ``f1``.
 
 The env is built with each scheduled value's largest (so that a transform the schedule ever needs, omitted at 0,
 is there), a limit's bound with its smallest (the transform is there unless the bound is +∞ throughout);
-:meth:`RunSchedules.apply` then sets every value for the frames collected so far, before each batch.
+:meth:`RunSchedules.apply` then sets every value for the frames collected so far, before each batch (and before the
+collector's first reset).
 A checkpoint saves the run's resolved schedules (``"schedules"``), so a resumed run follows the same ones, except
 that it may *extend* the schedule of any field of :data:`RESUME_MAY_EXTEND` (all of them): a new schedule that gives
 the same value at every batch the checkpoint has trained (e.g. ``{kind: steps, values: [5e-4, 1e-4], at: [f1]}``
@@ -24,8 +25,9 @@ omitted at 0 (the uptime bonus) adds exactly 0 wherever the two schedules agree.
 probability extended from a constant 0: its transform would draw from the env's generator, which the checkpoint's
 run did not, so that resume is refused; so is a randomisation scale extended from a constant 0 (no randomisation
 transform, and a base env without per-env parameters). A limit extended from +∞ adds its transform, which draws
-nothing and acts only where the new bound is finite. A checkpoint written before a field was scheduled resumes with
-that field's value from its own config.
+nothing and acts only where the new bound is finite; so does the reset's fold of drawn angles into the position
+limit (:meth:`GaussianReset.set_angle_limit`), which follows the limit's schedule. A checkpoint written before a
+field was scheduled resumes with that field's value from its own config.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ from areapo_torchrl.training.schedules import Schedule, Value, parse_schedule
 from areapo_torchrl.transforms import (
     BernoulliTruncation,
     DisturbanceReset,
+    GaussianReset,
     PlantRandomization,
     PositionLimit,
     QuadraticCostReward,
@@ -258,6 +261,8 @@ def _set_env_values(env: EnvBase, values: Mapping[str, Value]) -> None:
         for transform in _transforms(env, kind):
             transform.set_limit(values[f"{prefix}.limit"])
             transform.set_penalty(values[f"{prefix}.penalty"])
+    for transform in _transforms(env, GaussianReset):  # episodes start inside the position limit while it acts
+        transform.set_angle_limit(values["env.position_limit.limit"])
 
 
 def resume_may_extend(checkpoint: Mapping[str, Any]) -> tuple[str, ...]:

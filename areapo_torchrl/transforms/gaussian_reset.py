@@ -89,15 +89,18 @@ class GaussianReset(RandomTransformMixin, Transform):
         seed: int | None = None,
         generator: torch.Generator | None = None,
     ):
-        angle_limit = check_angle_limit(angle_limit, "angle_limit")
         super().__init__(in_keys=[], out_keys=[])
         self.state_key = state_key
-        self.angle_limit = angle_limit
+        self.set_angle_limit(angle_limit)
         self.register_buffer("mean", torch.tensor(as_float_vector("reset mean", mean, 4), dtype=torch.float64))
         self.register_buffer(
             "std", torch.tensor(as_float_vector("reset std", std, 4, min_value=0.0), dtype=torch.float64)
         )
         self.init_random_stream(seed, generator)
+
+    def set_angle_limit(self, angle_limit: float | None) -> None:
+        """Sets q̄ (e.g. from the position limit's schedule over training frames); None or +∞: angles as drawn."""
+        self.angle_limit = None if angle_limit == math.inf else check_angle_limit(angle_limit, "angle_limit")
 
     @classmethod
     def from_preset(cls, name: str, **kwargs) -> GaussianReset:
