@@ -16,15 +16,16 @@ from test_seed_study import TINY_REALAI
 from test_train import compose_config
 
 from areapo_torchrl.checkpoint import load_checkpoint
-from areapo_torchrl.evaluation import evaluate
+from areapo_torchrl.evaluation import evaluate, load_controller
 from areapo_torchrl.evaluation import seed_scores as scores_module
 from areapo_torchrl.evaluation.checkpoint_selection import (
     CheckpointScores,
+    CheckpointSelection,
     KeptCheckpoint,
     choose,
     kept_checkpoints,
 )
-from areapo_torchrl.evaluation.seed_scores import SeedScores
+from areapo_torchrl.evaluation.seed_scores import SeedScores, score_on_seeds
 from areapo_torchrl.training.loop import train
 
 
@@ -112,6 +113,7 @@ def test_recipe_scores_every_kept_checkpoint_chooses_the_best_and_reports_it_hel
     for row, path in zip(result["checkpoints"], kept):
         direct = evaluate(load_checkpoint(path)["policy"], "pendubot", [0, 1], duration=1.0)
         assert row["scores"] == [float(s) for s in direct.score] and row["path"] == str(path.resolve())
+        assert row["forced_resets"] == {"position": 0, "velocity": 0}  # sim_2025 has no state limits
     means = [row["mean"] for row in result["checkpoints"]]
     assert result["chosen"]["mean"] == max(means) and result["chosen"]["frames"] == result["checkpoints"][
         means.index(max(means))]["frames"]
@@ -123,6 +125,7 @@ def test_recipe_scores_every_kept_checkpoint_chooses_the_best_and_reports_it_hel
     out = capsys.readouterr().out
     assert "chosen: " in out and "held out (seeds 10, measured after the choice)" in out
     assert output.with_suffix(".md").read_text().count("**") == 2 and output.with_suffix(".png").stat().st_size > 0
+    assert "| forced resets (position, velocity) |" in output.with_suffix(".md").read_text()
     # the same command again: every score, the held-out one too, is reused
     evaluations.clear()
     assert run_hydra_recipe("select_checkpoint", _overrides(tiny_run, output)) == 0
@@ -272,3 +275,20 @@ def test_the_evaluation_backend_reaches_every_evaluation(tiny_run, tmp_path, mon
     seen.clear()
     assert run_hydra_recipe("seed_study", study) == 0
     assert seen == [("local", None)] * 2
+
+
+def test_scores_on_seeds_count_the_forced_resets_and_older_files_read_as_not_counted():
+    """The shipped nominal acrobot passes the position limit once on seed 1 (at 17.73 s, docs/hardware_stage.md)."""
+    policy = load_controller("pretrained:acrobot-hardware", "acrobot").to_bundle()
+    scores = score_on_seeds(policy, "acrobot", [1], "hardware_2025", duration=20.0)
+    assert scores.forced_resets == (1, 0)
+    assert SeedScores.from_dict(scores.to_dict()) == scores
+    old = {k: v for k, v in scores.to_dict().items() if k != "forced_resets"}  # a selection file from before
+    assert SeedScores.from_dict(old).forced_resets is None
+    rows = [CheckpointScores(KeptCheckpoint(f, Path(f"/r/{f}.pt"), 1, 0), s) for f, s in ((1, scores), (2, old))]
+    rows[1] = CheckpointScores(rows[1].checkpoint, SeedScores.from_dict(old))
+    selection = CheckpointSelection("/r", "acrobot", "hardware_2025", 20.0, (1,), (10,), rows, 0, None, [])
+    assert selection.markdown().splitlines()[4:6] == [
+        f"| 0.00M | **{scores.mean:.3f} ± 0.000** | 0 | 1, 0 |",
+        f"| 0.00M | {scores.mean:.3f} ± 0.000 | 0 | – |",
+    ]

@@ -331,7 +331,9 @@ def test_the_documented_acrobot_study_reads_back_with_the_recipe_defaults(tmp_pa
     assert _run_recipe(["robot=acrobot", "checkpoint=selected", f"recorded=[{study_json}]", f"output={output}",
                         "progress=false"]) == 0
     recorded, study = json.loads(study_json.read_text()), json.loads(output.read_text())
-    assert [run["held_out"] for run in study["runs"]] == [run["held_out"] for run in recorded["runs"]]
+    for run, recorded_run in zip(study["runs"], recorded["runs"], strict=True):
+        # the same scores; written before forced resets were counted, they read as not counted
+        assert run["held_out"] == {**recorded_run["held_out"], "forced_resets": None}
     assert all(run["recorded_in"] == str(study_json) for run in study["runs"])
 
 

@@ -224,14 +224,15 @@ class CheckpointSelection:
             f"{self.robot}, {self.protocol} ({self.duration:g} s trials, official schedules), run {self.run_dir}: "
             f"mean ± std over seeds {seeds} (ddof 0); the chosen checkpoint in bold.",
             "",
-            f"| frames | seeds {seeds} | non-finite trials |",
-            "|---|---|---|",
+            f"| frames | seeds {seeds} | non-finite trials | forced resets (position, velocity) |",
+            "|---|---|---|---|",
         ]
         for index, row in enumerate(self.rows):
             score = f"{row.scores.mean:.3f} ± {row.scores.std:.3f}"
             if index == self.chosen:
                 score = f"**{score}**"
-            lines.append(f"| {row.frames / 1e6:.2f}M | {score} | {row.scores.n_nonfinite} |")
+            forced = "–" if row.scores.forced_resets is None else ", ".join(map(str, row.scores.forced_resets))
+            lines.append(f"| {row.frames / 1e6:.2f}M | {score} | {row.scores.n_nonfinite} | {forced} |")
         if self.held_out is not None:
             lines += ["", f"Held out, seeds {seed_range(self.held_out_seeds)} (the chosen checkpoint, scored after the "
                       f"choice): {self.held_out.mean:.3f} ± {self.held_out.std:.3f}."]

@@ -19,6 +19,7 @@ import numpy as np
 
 from areapo_torchrl.evaluation.evaluator import evaluate
 from areapo_torchrl.evaluation.protocol import get_protocol
+from areapo_torchrl.evaluation.reset_controller import FORCED_RESET_CAUSES
 from areapo_torchrl.evaluation.schedule import check_seeds
 
 __all__ = ["STD_DDOF", "SeedScores", "check_duration", "check_seed_sets", "score_on_seeds", "seed_range"]
@@ -46,11 +47,14 @@ def check_seed_sets(
 
 @dataclass(frozen=True)
 class SeedScores:
-    """The RealAI scores of one policy on a set of seeds (official schedules), and its non-finite trials."""
+    """The RealAI scores of one policy on a set of seeds (official schedules), its non-finite trials, and the resets
+    that the protocol's limits forced, summed over the seeds (by cause: :data:`.reset_controller.FORCED_RESET_CAUSES`,
+    position and velocity; None: not counted, as in files written before they were)."""
 
     seeds: tuple[int, ...]
     scores: tuple[float, ...]
     n_nonfinite: int = 0
+    forced_resets: tuple[int, int] | None = None
 
     @property
     def mean(self) -> float:
@@ -67,13 +71,18 @@ class SeedScores:
             "mean": self.mean,
             "std": self.std,
             "n_nonfinite": self.n_nonfinite,
+            "forced_resets": None if self.forced_resets is None else dict(zip(FORCED_RESET_CAUSES, self.forced_resets)),
         }
 
     @classmethod
     def from_dict(cls, entry: Mapping[str, Any]) -> SeedScores:
-        """A :meth:`to_dict` read back (``mean`` and ``std`` are computed again from ``scores``)."""
+        """A :meth:`to_dict` read back (``mean`` and ``std`` are computed again from ``scores``; a file written before
+        forced resets were counted reads as not counted)."""
+        forced = entry.get("forced_resets")
+        if forced is not None:
+            forced = tuple(int(forced[cause]) for cause in FORCED_RESET_CAUSES)
         return cls(tuple(int(s) for s in entry["seeds"]), tuple(float(s) for s in entry["scores"]),
-                   int(entry["n_nonfinite"]))
+                   int(entry["n_nonfinite"]), forced)
 
 
 def check_duration(duration: float | None, protocol: str) -> float:
@@ -111,7 +120,8 @@ def score_on_seeds(
         backend_options=backend_options,
     )
     n_nonfinite = int(np.count_nonzero(~np.isnan(result.nonfinite_time)))
-    return SeedScores(tuple(seeds), tuple(float(s) for s in result.score), n_nonfinite)
+    forced = tuple(int(n) for n in result.forced_resets.sum(axis=0))
+    return SeedScores(tuple(seeds), tuple(float(s) for s in result.score), n_nonfinite, forced)
 
 
 def seed_range(seeds: Sequence[int]) -> str:
