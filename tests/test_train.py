@@ -273,6 +273,9 @@ def test_schedules_of_env_values_are_refused_where_the_envs_live_in_workers():
     with pytest.raises(ConfigError, match=r"(?m)^  env\.p_trunc: must be constant with collector=multi_sync"):
         validate_config(cfg)
     validate_config(compose_config(["recipe=none", "collector=multi_sync", "env.p_trunc={kind:constant,value:0.01}"]))
+    late_limit = "env.position_limit.limit={kind:steps,values:[inf,11.0],at:[100]}"  # a bound that switches on
+    with pytest.raises(ConfigError, match=r"(?m)^  env\.position_limit\.limit: must be constant with collector=multi"):
+        validate_config(compose_config(["recipe=none", "collector=multi_sync", late_limit]))
 
 
 def test_every_bad_field_is_reported_at_once():
