@@ -28,6 +28,8 @@ from areapo_torchrl.envs.dynamics import gravity_vector
 from areapo_torchrl.evaluation.pid import PointPID
 from areapo_torchrl.evaluation.protocol import Protocol, get_protocol
 from areapo_torchrl.evaluation.schedule import DisturbanceSchedule
+from areapo_torchrl.transforms.position_limit import position_violation
+from areapo_torchrl.transforms.velocity_limit import velocity_violation
 
 __all__ = ["FORCED_RESET_CAUSES", "ResetController", "controller_call"]
 
@@ -179,7 +181,10 @@ class ResetController:
     def _violations(self, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Per row of ``state`` [R, 4], whether |q| > ``position_limit`` and whether |q̇| > ``velocity_limit``."""
         p = self.protocol
-        return (state[:, :2].abs() > p.position_limit).any(1), (state[:, 2:].abs() > p.velocity_limit).any(1)
+        return (
+            position_violation(state, p.position_limit).squeeze(-1),
+            velocity_violation(state, p.velocity_limit).squeeze(-1),
+        )
 
     def _start_resets(self, start: torch.Tensor, violation: torch.Tensor | None, t: float, state: torch.Tensor) -> None:
         trials = torch.nonzero(start).squeeze(1)  # index ops on the few starting trials, not [N]-wide masks

@@ -95,17 +95,17 @@ class Schedule:
 
     def highest(self) -> Value:
         """The element-wise largest value the schedule takes."""
-        values = self.extremes()
-        if isinstance(values[0], tuple):
-            return tuple(max(column) for column in zip(*values))
-        return max(values)
+        return self._element_wise(max)
 
     def lowest(self) -> Value:
         """The element-wise smallest value the schedule takes."""
+        return self._element_wise(min)
+
+    def _element_wise(self, pick: Callable[[Sequence[float]], float]) -> Value:
         values = self.extremes()
         if isinstance(values[0], tuple):
-            return tuple(min(column) for column in zip(*values))
-        return min(values)
+            return tuple(pick(column) for column in zip(*values))
+        return pick(values)
 
     def to_dict(self) -> dict[str, Any]:
         """A plain dict (lists, floats, ints: weights-only loadable) that :func:`parse_schedule` reads back."""
