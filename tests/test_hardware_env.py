@@ -260,12 +260,28 @@ def test_hardware_fields_are_validated(override, field):
 
 
 @pytest.mark.parametrize("name", ["velocity_limit", "position_limit"])
-def test_a_joint_limit_that_does_nothing_is_rejected(name):
+@pytest.mark.parametrize("penalty", ["0", "{kind:steps,values:[0.0,0.0],at:[1000]}"])
+def test_a_joint_limit_that_does_nothing_is_rejected(name, penalty):
     cfg = compose_config(
-        ["env=hardware2025", f"env.{name}.limit=20", f"env.{name}.terminate=false", f"env.{name}.penalty=0"]
+        ["env=hardware2025", f"env.{name}.limit=20", f"env.{name}.terminate=false", f"env.{name}.penalty={penalty}"]
     )
-    with pytest.raises(ConfigError, match=f"env.{name}: a limit with terminate=false and penalty=0 does nothing"):
+    with pytest.raises(
+        ConfigError, match=f"env.{name}: a limit with terminate=false and a penalty of 0 throughout does nothing"
+    ):
         validate_config(cfg)
+
+
+def test_a_joint_limit_whose_penalty_starts_at_zero_is_accepted():
+    validate_config(
+        compose_config(
+            [
+                "env=hardware2025",
+                "env.position_limit.limit=11.0",
+                "env.position_limit.terminate=false",
+                "env.position_limit.penalty={kind:steps,values:[0.0,10.0],at:[1000]}",
+            ]
+        )
+    )
 
 
 # ---------------------------------------------------------------------------------- friction and substeps

@@ -19,7 +19,7 @@ from areapo_torchrl.evaluation.controllers import available_pretrained, pretrain
 from areapo_torchrl.evaluation.protocol import PROTOCOLS
 from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS
 from areapo_torchrl.training.scheduled_values import SCHEDULED_FIELDS
-from areapo_torchrl.training.schedules import parse_schedule, schedule_problems
+from areapo_torchrl.training.schedules import Schedule, parse_schedule, schedule_problems
 from areapo_torchrl.transforms.functional import ENCODINGS
 
 ACTIVATIONS = ("relu", "tanh", "elu", "silu", "leaky_relu")
@@ -256,9 +256,11 @@ def validate_config(cfg: DictConfig) -> DictConfig:
             c.schedule(f"env.{name}.limit", ok, allowed, until=total_frames, infinite=True)
         terminate = c.boolean(f"env.{name}.terminate")
         c.schedule(f"env.{name}.penalty", lambda v: v >= 0, "a finite number >= 0", until=total_frames)
-        if c.get(f"env.{name}.limit") is not None and terminate is False and c.get(f"env.{name}.penalty") == 0:
+        penalty = _parsed(c.get(f"env.{name}.penalty"), f"env.{name}.penalty", total_frames)
+        if c.get(f"env.{name}.limit") is not None and terminate is False and penalty and penalty.highest() == 0:
             c.errors.append(
-                f"env.{name}: a limit with terminate=false and penalty=0 does nothing; set one of them, or limit=null"
+                f"env.{name}: a limit with terminate=false and a penalty of 0 throughout does nothing; "
+                "set one of them, or limit=null"
             )
     _check_randomization(c)
     c.non_negative("env.observation_noise.angle_std")
@@ -334,18 +336,24 @@ def validate_config(cfg: DictConfig) -> DictConfig:
 _ENV_SCHEDULES = {field.name: field for field in SCHEDULED_FIELDS if field.is_env}
 
 
-def _changes(value: Any, name: str, total_frames: Any) -> bool:
-    """Whether a schedule spec takes more than one value (False for a plain value or a spec with problems,
-    which the field's own check reports)."""
-    if not isinstance(value, DictConfig):
-        return False
+def _parsed(value: Any, name: str, total_frames: Any) -> Schedule | None:
+    """The :class:`Schedule` of the scheduled env field ``name``'s config value (a plain value or a schedule
+    mapping); None for a value with problems, which the field's own check reports."""
+    if value is _MISSING:
+        return None
     until = total_frames if _is_int(total_frames) and total_frames > 0 else None
     try:
-        spec = OmegaConf.to_container(value, resolve=True)
+        spec = OmegaConf.to_container(value, resolve=True) if isinstance(value, (DictConfig, ListConfig)) else value
         field = _ENV_SCHEDULES[name]
-        return not parse_schedule(spec, name=name, size=field.size, until=until, infinite=field.limit).is_constant
-    except ValueError:
-        return False
+        return parse_schedule(spec, name=name, size=field.size, until=until, infinite=field.limit)
+    except (ValueError, TypeError):
+        return None
+
+
+def _changes(value: Any, name: str, total_frames: Any) -> bool:
+    """Whether a schedule spec takes more than one value (False for a plain value or a spec with problems)."""
+    schedule = _parsed(value, name, total_frames) if isinstance(value, DictConfig) else None
+    return schedule is not None and not schedule.is_constant
 
 
 def _check_randomization(c: _Checker) -> None:
