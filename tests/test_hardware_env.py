@@ -419,6 +419,27 @@ def test_the_28m_randomised_acrobot_experiment_is_the_randomised_one_on_a_compre
     assert schedules.values(18_000_000)["algo.lr"] == pytest.approx(5e-5)
 
 
+def test_the_late_limit_acrobot_experiment_is_the_hardware_one_with_the_position_limit_from_40m():
+    """``+experiment=acrobot_hardware_late_limit``: the acrobot hardware recipe with the position limit (3.5π,
+    terminate, penalty 10) switched on at 40M and a kept checkpoint every 1M; nothing else differs, and before 40M
+    the limit is off (the env still holds the transform, which acts only where the bound is finite)."""
+    assert_preset_is_spelled(
+        "acrobot_hardware_late_limit",
+        [
+            "+experiment=acrobot_hardware",
+            "env.position_limit.limit={kind:steps,values:[inf,10.995574287564276],at:[40000000]}",
+            "env.position_limit.penalty={kind:steps,values:[0.0,10.0],at:[40000000]}",
+            "checkpoint.interval_frames=1000000",
+        ],
+    )
+    cfg = validate_config(compose_config(["+experiment=acrobot_hardware_late_limit"]))
+    schedules = RunSchedules.from_config(cfg)
+    before, after = schedules.values(40_000_000 - 8192), schedules.values(40_000_000)
+    assert before["env.position_limit.limit"] == math.inf and before["env.position_limit.penalty"] == 0.0
+    assert after["env.position_limit.limit"] == pytest.approx(3.5 * math.pi)
+    assert after["env.position_limit.penalty"] == 10
+
+
 def test_env_compile_dynamics_reaches_the_training_env():
     cfg = validate_config(compose_config(["+experiment=acrobot_hardware", "env.compile_dynamics=true"]))
     assert env_kwargs(cfg)["compile_dynamics"] is True
