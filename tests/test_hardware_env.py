@@ -358,6 +358,11 @@ def assert_preset_is_spelled(name: str, spelled: list[str]) -> dict:
     return preset
 
 
+def preset_schedules(name: str) -> RunSchedules:
+    """The schedules of ``+experiment=<name>``, validated."""
+    return RunSchedules.from_config(validate_config(compose_config([f"+experiment={name}"])))
+
+
 @pytest.mark.parametrize("robot", ["acrobot", "pendubot"])
 def test_the_one_command_hardware_experiment_is_the_three_presets_with_the_hardware_evaluation(robot):
     """The preset is the robot, env and algo presets with the hardware evaluation, its schedules, and kept
@@ -411,8 +416,7 @@ def test_the_28m_randomised_acrobot_experiment_is_the_randomised_one_on_a_compre
             "checkpoint.interval_frames=1000000",
         ],
     )
-    cfg = validate_config(compose_config(["+experiment=acrobot_hardware_randomized_28m"]))
-    schedules = RunSchedules.from_config(cfg)
+    schedules = preset_schedules("acrobot_hardware_randomized_28m")
     assert schedules.values(21_000_000 - 8192)["env.randomization.scale"] == 0.0
     assert schedules.values(21_000_000)["env.randomization.scale"] == 0.5
     assert schedules.values(18_000_000)["env.reward.uptime_bonus"] == 1.0
@@ -432,8 +436,7 @@ def test_the_late_limit_acrobot_experiment_is_the_hardware_one_with_the_position
             "checkpoint.interval_frames=1000000",
         ],
     )
-    cfg = validate_config(compose_config(["+experiment=acrobot_hardware_late_limit"]))
-    schedules = RunSchedules.from_config(cfg)
+    schedules = preset_schedules("acrobot_hardware_late_limit")
     before, after = schedules.values(40_000_000 - 8192), schedules.values(40_000_000)
     assert before["env.position_limit.limit"] == math.inf and before["env.position_limit.penalty"] == 0.0
     assert after["env.position_limit.limit"] == pytest.approx(3.5 * math.pi)
