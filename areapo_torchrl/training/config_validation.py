@@ -257,7 +257,8 @@ def validate_config(cfg: DictConfig) -> DictConfig:
         terminate = c.boolean(f"env.{name}.terminate")
         c.schedule(f"env.{name}.penalty", lambda v: v >= 0, "a finite number >= 0", until=total_frames)
         penalty = _parsed(c.get(f"env.{name}.penalty"), f"env.{name}.penalty", total_frames)
-        if c.get(f"env.{name}.limit") is not None and terminate is False and penalty and penalty.highest() == 0:
+        never_penalised = penalty is not None and penalty.highest() == 0
+        if c.get(f"env.{name}.limit") is not None and terminate is False and never_penalised:
             c.errors.append(
                 f"env.{name}: a limit with terminate=false and a penalty of 0 throughout does nothing; "
                 "set one of them, or limit=null"
