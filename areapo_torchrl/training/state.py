@@ -42,6 +42,12 @@ from areapo_torchrl.envs.factory import observation_normalizer
 from areapo_torchrl.evaluation.controllers import pretrained_path
 from areapo_torchrl.objectives import AREntropyGAE
 from areapo_torchrl.training.builders import policy_network
+from areapo_torchrl.training.observation_extension import (
+    extend_optimizer_state,
+    extend_statistics,
+    extend_tensors,
+    observation_positions,
+)
 from areapo_torchrl.training.scheduled_values import SCHEDULED_FIELDS, RunSchedules
 
 __all__ = [
@@ -388,11 +394,11 @@ def run_lineage(cfg: DictConfig, checkpoint: Mapping[str, Any] | None) -> list[d
 _BUNDLE_FIELDS_TO_MATCH = ("robot", "encoding", "max_velocity", "torque_limits", "network")
 
 
-def _matched(value: Any) -> Any:
+def _matched(value: Any, ignored: Sequence[str] = ()) -> Any:
     """A bundle field as compared: sequences as lists of floats, a network config without its ``log_std_init``
-    (only the initial weights depend on it, and the shipped weights replace them)."""
+    (only the initial weights depend on it, and the shipped weights replace them) and the ``ignored`` keys."""
     if isinstance(value, Mapping):
-        return {k: _matched(v) for k, v in value.items() if k != "log_std_init"}
+        return {k: _matched(v) for k, v in value.items() if k != "log_std_init" and k not in ignored}
     if isinstance(value, list | tuple):
         return [float(v) for v in value]
     return value
@@ -402,19 +408,48 @@ def _load_shipped_policy(bundle: Mapping[str, Any], cfg: DictConfig, parts: Trai
     """The policy network's weights and the observation statistics of a shipped policy, into a fresh run whose
     policy has the same robot, encoding, v_max, per-joint torque limits and network (CheckpointError otherwise)."""
     own = policy_bundle(cfg, parts.actor, parts.env)
+    try:
+        positions = observation_positions(bundle["encoding"], own["encoding"])
+    except ValueError:
+        positions = None  # the encodings differ, and the new observation does not contain the old one
+    # an extended observation changes the encoding and the network's input size, nothing else
+    extended = () if positions is None else ("encoding", "obs_dim")
     differ = [
         f"{name}: {bundle.get(name)!r} in {path}, {own[name]!r} in this config"
         for name in _BUNDLE_FIELDS_TO_MATCH
-        if _matched(bundle.get(name)) != _matched(own[name])
+        if name not in extended and _matched(bundle.get(name), extended) != _matched(own[name], extended)
     ]
     if (bundle["obs_norm"] is None) != (own["obs_norm"] is None):
         used = "without" if bundle["obs_norm"] is None else "with"
         differ.append(f"obs_norm: {path} was trained {used} observation normalisation (env.normalize_observations)")
     if differ:
         raise CheckpointError(f"cannot fine-tune the policy in {path} under this config:\n  " + "\n  ".join(differ))
-    policy_network(parts.actor).load_state_dict(bundle["state_dict"])
+    network = policy_network(parts.actor)
+    network.load_state_dict(extend_tensors(bundle["state_dict"], network.state_dict(), positions))
     if bundle["obs_norm"] is not None:
-        observation_normalizer(parts.env).load_statistics(bundle["obs_norm"])
+        norm = observation_normalizer(parts.env)
+        norm.load_statistics(extend_statistics(bundle["obs_norm"], norm.dim, positions))
+
+
+def _learner_state_for(state: Mapping[str, Any], cfg: DictConfig, parts: TrainingParts) -> Mapping[str, Any]:
+    """A training checkpoint's learner fitted to this run's observation: unchanged for the same ``env.encoding``;
+    for a larger observation that contains the saved one, the networks' first layers, Adam's moments of them and
+    the observation statistics extended (:mod:`~areapo_torchrl.training.observation_extension`); ValueError
+    naming both encodings otherwise."""
+    saved_encoding = (state.get("config") or {}).get("env", {}).get("encoding", cfg.env.encoding)
+    if saved_encoding == cfg.env.encoding:
+        return state
+    positions = observation_positions(saved_encoding, cfg.env.encoding)
+    params = [p for group in parts.optimizer.param_groups for p in group["params"]]
+    norm = observation_normalizer(parts.env)
+    return {
+        **state,
+        "actor": extend_tensors(state["actor"], parts.actor.state_dict(), positions),
+        "critic": extend_tensors(state["critic"], parts.critic.state_dict(), positions),
+        "optimizer": extend_optimizer_state(state["optimizer"], params, positions),
+        "obs_norm": None if state["obs_norm"] is None or norm is None
+        else extend_statistics(state["obs_norm"], norm.dim, positions),
+    }
 
 
 def warm_start_training_state(
@@ -434,12 +469,13 @@ def warm_start_training_state(
     else:
         own_hyperparameters = [{k: v for k, v in g.items() if k != "params"} for g in parts.optimizer.param_groups]
         try:
-            _load_learner_state(state, parts)
+            _load_learner_state(_learner_state_for(state, cfg, parts), parts)
         except (RuntimeError, ValueError, KeyError) as error:  # shape/key mismatches of load_state_dict
             first_line = str(error).strip().splitlines()[0]
             raise CheckpointError(
                 f"cannot warm-start from {path}: its networks, optimiser or observation statistics do not fit this "
-                f"config (network sizes, env.encoding and env.normalize_observations must match): {first_line}"
+                "config (network sizes and env.normalize_observations must match, env.encoding match or extend the "
+                f"saved one): {first_line}"
             ) from error
         for group, hyperparameters in zip(parts.optimizer.param_groups, own_hyperparameters):
             group.update(hyperparameters)  # Adam's moments come from the checkpoint, lr & co. from this config
