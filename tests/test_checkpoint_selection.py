@@ -278,7 +278,7 @@ def test_the_evaluation_backend_reaches_every_evaluation(tiny_run, tmp_path, mon
 
 
 def test_scores_on_seeds_count_the_forced_resets_and_older_files_read_as_not_counted():
-    """The shipped nominal acrobot passes the position limit once on seed 13 (at 8.10 s, docs/hardware_stage.md)."""
+    """The shipped acrobot passes the position limit once on seed 13 (at 8.07 s, docs/hardware_stage.md)."""
     policy = load_controller("pretrained:acrobot-hardware", "acrobot").to_bundle()
     scores = score_on_seeds(policy, "acrobot", [13], "hardware_2025", duration=9.0)
     assert scores.forced_resets == (1, 0)

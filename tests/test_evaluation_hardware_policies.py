@@ -47,15 +47,15 @@ def test_hardware_weights_score_under_the_hardware_protocol(reference_dir, robot
     assert result.score.tolist() == pytest.approx(HARDWARE_SCORES[robot], abs=SCORE_TOLERANCE)
 
 
-def test_the_position_limit_forces_a_reset_of_the_shipped_nominal_acrobot():
-    # seed 13: after the first scheduled reset (6.21-7.21 s) the next swing-up winds a joint past 3.5π at 8.10 s
+def test_the_position_limit_forces_a_reset_of_the_shipped_acrobot():
+    # seed 13: after the first scheduled reset (6.21-7.21 s) the next swing-up winds a joint past 3.5π at 8.07 s
     # (docs/hardware_stage.md, forced resets at the position limit; 4 such resets on seeds 10-19, none on 0-9)
     result = evaluate("pretrained:acrobot-hardware", "acrobot", [13], protocol="hardware_2025", duration=9.0)
     assert result.forced_resets.tolist() == [[1, 0]]
     assert result.trials()[0]["forced_resets"] == {"position": 1, "velocity": 0}
     assert result.to_dict()["forced_resets"] == {"position": 1, "velocity": 0}
     (*scheduled, (forced_start, forced_end)) = result.reset_intervals[0]
-    assert len(scheduled) == 1 and forced_start == pytest.approx(8.100) and forced_end == math.inf
+    assert len(scheduled) == 1 and forced_start == pytest.approx(8.072) and forced_end == math.inf
     assert result.schedule.trial(0)["reset_times"][1] > 9.0  # the 2nd scheduled reset was not due yet
     assert "forced resets: 1 position" in result.table()
     assert evaluate("pretrained:acrobot-hardware", "acrobot", [13], duration=9.0).forced_resets.tolist() == [[0, 0]]

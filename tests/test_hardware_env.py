@@ -443,6 +443,24 @@ def test_the_late_limit_acrobot_experiment_is_the_hardware_one_with_the_position
     assert after["env.position_limit.penalty"] == 10
 
 
+def test_the_late_limit_randomised_acrobot_experiment_adds_half_width_plants_from_48m():
+    """``+experiment=acrobot_hardware_late_limit_randomized`` (the recipe of pretrained:acrobot-hardware): the
+    late-limit recipe to 60M, with plants from half the robustness ranges from 48M; nothing else differs."""
+    assert_preset_is_spelled(
+        "acrobot_hardware_late_limit_randomized",
+        [
+            "+experiment=acrobot_hardware_late_limit",
+            "algo.total_frames=60000000",
+            "+env.randomization.preset=robustness_2025",
+            "env.randomization.scale={kind:steps,values:[0.0,0.5],at:[48000000]}",
+        ],
+    )
+    schedules = preset_schedules("acrobot_hardware_late_limit_randomized")
+    assert schedules.values(48_000_000 - 8192)["env.randomization.scale"] == 0.0
+    assert schedules.values(48_000_000)["env.randomization.scale"] == 0.5
+    assert schedules.values(48_000_000)["env.position_limit.limit"] == pytest.approx(3.5 * math.pi)
+
+
 def test_env_compile_dynamics_reaches_the_training_env():
     cfg = validate_config(compose_config(["+experiment=acrobot_hardware", "env.compile_dynamics=true"]))
     assert env_kwargs(cfg)["compile_dynamics"] is True

@@ -203,7 +203,8 @@ def test_the_default_recipe_is_the_robots_one_run_and_the_presets_start_from_the
             f"{robot}_one_run_seed0", "icra2025_trig", 40_000_000)
         assert as_dict(compose_config([*overrides, "recipe=none"])) != as_dict(default)
     for preset in ("smoke", "iros2024", "acrobot_hardware", "pendubot_hardware", "acrobot_hardware_randomized",
-                   "acrobot_hardware_randomized_28m", "acrobot_hardware_late_limit"):
+                   "acrobot_hardware_randomized_28m", "acrobot_hardware_late_limit",
+                   "acrobot_hardware_late_limit_randomized"):
         composed = compose_config([f"+experiment={preset}"])
         assert as_dict(composed) == as_dict(compose_config([f"+experiment={preset}", "recipe=none"])), preset
         assert composed.algo.target_kl is None, preset  # no one-run setting leaks into it

@@ -83,7 +83,7 @@ def test_the_training_evaluator_runs_a_two_output_policy_under_the_hardware_prot
 
 
 def test_the_training_evaluator_counts_the_resets_a_limit_forced():
-    """The shipped nominal acrobot passes the position limit once on seed 13 (at 8.10 s; docs/hardware_stage.md):
+    """The shipped acrobot passes the position limit once on seed 13 (at 8.07 s; docs/hardware_stage.md):
     the training evaluator logs it per trial beside the score, and the simulation protocol has no such limit."""
     bundle = load_controller("pretrained:acrobot-hardware", "acrobot").to_bundle()
     overrides = [*TINY, "eval.kind=realai", "eval.seeds=[13]", "eval.duration=9.0", "robot=acrobot"]
