@@ -47,8 +47,9 @@ def test_after_the_warm_up_the_policy_learns_too(shipped, tmp_path):
     assert not torch.equal(policy["mean.weight"], shipped["policy"]["state_dict"]["mean.weight"])
 
 
-def test_a_policy_that_does_not_fit_the_config_is_refused_naming_what_differs(tmp_path):
-    overrides = [*TINY, "robot=acrobot", "init_from=pretrained:acrobot-hardware", "algo.total_frames=50000000"]
+def test_a_policy_that_does_not_fit_the_config_is_refused_naming_what_differs(shipped, tmp_path):
+    frames = shipped["training"]["frames"] + 1_000_000  # more than the shipped file holds: a fine-tune of it
+    overrides = [*TINY, "robot=acrobot", "init_from=pretrained:acrobot-hardware", f"algo.total_frames={frames}"]
     with pytest.raises(CheckpointError, match=r"cannot fine-tune the policy in .*acrobot-hardware") as info:
         train(compose_config(overrides), run_dir=tmp_path / "sim_env")
     differ = [line.split(":")[0].strip() for line in str(info.value).splitlines()[1:]]
