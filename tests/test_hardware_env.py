@@ -363,6 +363,12 @@ def preset_schedules(name: str) -> RunSchedules:
     return RunSchedules.from_config(validate_config(compose_config([f"+experiment={name}"])))
 
 
+def assert_randomised_from(schedules: RunSchedules, frames: int, scale: float) -> None:
+    """The nominal plant (randomisation scale 0) until the batch before ``frames``, ``scale`` from there."""
+    assert schedules.values(frames - 8192)["env.randomization.scale"] == 0.0
+    assert schedules.values(frames)["env.randomization.scale"] == scale
+
+
 @pytest.mark.parametrize("robot", ["acrobot", "pendubot"])
 def test_the_one_command_hardware_experiment_is_the_three_presets_with_the_hardware_evaluation(robot):
     """The preset is the robot, env and algo presets with the hardware evaluation, its schedules, and kept
@@ -417,8 +423,7 @@ def test_the_28m_randomised_acrobot_experiment_is_the_randomised_one_on_a_compre
         ],
     )
     schedules = preset_schedules("acrobot_hardware_randomized_28m")
-    assert schedules.values(21_000_000 - 8192)["env.randomization.scale"] == 0.0
-    assert schedules.values(21_000_000)["env.randomization.scale"] == 0.5
+    assert_randomised_from(schedules, 21_000_000, 0.5)
     assert schedules.values(18_000_000)["env.reward.uptime_bonus"] == 1.0
     assert schedules.values(18_000_000)["algo.lr"] == pytest.approx(5e-5)
 
@@ -456,8 +461,7 @@ def test_the_late_limit_randomised_acrobot_experiment_adds_half_width_plants_fro
         ],
     )
     schedules = preset_schedules("acrobot_hardware_late_limit_randomized")
-    assert schedules.values(48_000_000 - 8192)["env.randomization.scale"] == 0.0
-    assert schedules.values(48_000_000)["env.randomization.scale"] == 0.5
+    assert_randomised_from(schedules, 48_000_000, 0.5)
     assert schedules.values(48_000_000)["env.position_limit.limit"] == pytest.approx(3.5 * math.pi)
 
 
