@@ -406,7 +406,8 @@ def _matched(value: Any, ignored: Sequence[str] = ()) -> Any:
 
 def _load_shipped_policy(bundle: Mapping[str, Any], cfg: DictConfig, parts: TrainingParts, path: str) -> None:
     """The policy network's weights and the observation statistics of a shipped policy, into a fresh run whose
-    policy has the same robot, encoding, v_max, per-joint torque limits and network (CheckpointError otherwise)."""
+    policy has the same robot, encoding (or one that extends it: :func:`observation_positions`), v_max, per-joint
+    torque limits and network (CheckpointError otherwise)."""
     own = policy_bundle(cfg, parts.actor, parts.env)
     try:
         positions = observation_positions(bundle["encoding"], own["encoding"])
