@@ -278,16 +278,16 @@ def test_the_evaluation_backend_reaches_every_evaluation(tiny_run, tmp_path, mon
 
 
 def test_scores_on_seeds_count_the_forced_resets_and_older_files_read_as_not_counted():
-    """The shipped acrobot passes the position limit once on seed 13 (at 8.07 s, docs/hardware_stage.md)."""
+    """The shipped acrobot passes the position limit once on seed 11 (at 12.27 s, docs/hardware_stage.md)."""
     policy = load_controller("pretrained:acrobot-hardware", "acrobot").to_bundle()
-    scores = score_on_seeds(policy, "acrobot", [13], "hardware_2025", duration=9.0)
+    scores = score_on_seeds(policy, "acrobot", [11], "hardware_2025", duration=13.0)
     assert scores.forced_resets == (1, 0)
     assert SeedScores.from_dict(scores.to_dict()) == scores
     old = {k: v for k, v in scores.to_dict().items() if k != "forced_resets"}  # a selection file from before
     assert SeedScores.from_dict(old).forced_resets is None
     rows = [CheckpointScores(KeptCheckpoint(f, Path(f"/r/{f}.pt"), 1, 0), s) for f, s in ((1, scores), (2, old))]
     rows[1] = CheckpointScores(rows[1].checkpoint, SeedScores.from_dict(old))
-    selection = CheckpointSelection("/r", "acrobot", "hardware_2025", 9.0, (13,), (10,), rows, 0, None, [])
+    selection = CheckpointSelection("/r", "acrobot", "hardware_2025", 13.0, (11,), (10,), rows, 0, None, [])
     assert selection.markdown().splitlines()[4:6] == [
         f"| 0.00M | **{scores.mean:.3f} ± 0.000** | 0 | 1, 0 |",
         f"| 0.00M | {scores.mean:.3f} ± 0.000 | 0 | – |",

@@ -48,17 +48,17 @@ def test_hardware_weights_score_under_the_hardware_protocol(reference_dir, robot
 
 
 def test_the_position_limit_forces_a_reset_of_the_shipped_acrobot():
-    # seed 13: after the first scheduled reset (6.21-7.21 s) the next swing-up winds a joint past 3.5π at 8.07 s
-    # (docs/hardware_stage.md, forced resets at the position limit; 4 such resets on seeds 10-19, none on 0-9)
-    result = evaluate("pretrained:acrobot-hardware", "acrobot", [13], protocol="hardware_2025", duration=9.0)
+    # seed 11: after the second scheduled reset (10.23-11.23 s) the next swing-up winds a joint past 3.5π at 12.27 s
+    # (docs/hardware_stage.md, forced resets at the position limit; the only one on seeds 10-19, none on 0-9)
+    result = evaluate("pretrained:acrobot-hardware", "acrobot", [11], protocol="hardware_2025", duration=13.0)
     assert result.forced_resets.tolist() == [[1, 0]]
     assert result.trials()[0]["forced_resets"] == {"position": 1, "velocity": 0}
     assert result.to_dict()["forced_resets"] == {"position": 1, "velocity": 0}
     (*scheduled, (forced_start, forced_end)) = result.reset_intervals[0]
-    assert len(scheduled) == 1 and forced_start == pytest.approx(8.072) and forced_end == math.inf
-    assert result.schedule.trial(0)["reset_times"][1] > 9.0  # the 2nd scheduled reset was not due yet
+    assert len(scheduled) == 2 and forced_start == pytest.approx(12.266) and forced_end == math.inf
+    assert result.schedule.trial(0)["reset_times"][2] > 13.0  # the 3rd scheduled reset was not due yet
     assert "forced resets: 1 position" in result.table()
-    assert evaluate("pretrained:acrobot-hardware", "acrobot", [13], duration=9.0).forced_resets.tolist() == [[0, 0]]
+    assert evaluate("pretrained:acrobot-hardware", "acrobot", [11], duration=13.0).forced_resets.tolist() == [[0, 0]]
 
 
 def test_two_output_bundle_round_trip(reference_dir, tmp_path):
