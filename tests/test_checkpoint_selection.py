@@ -11,6 +11,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+import shipped_forced_reset
 from hydra_recipe import run_hydra_recipe
 from test_seed_study import TINY_REALAI
 from test_train import compose_config
@@ -278,16 +279,17 @@ def test_the_evaluation_backend_reaches_every_evaluation(tiny_run, tmp_path, mon
 
 
 def test_scores_on_seeds_count_the_forced_resets_and_older_files_read_as_not_counted():
-    """The shipped acrobot passes the position limit once on seed 11 (at 12.27 s, docs/hardware_stage.md)."""
+    """The shipped acrobot passes the position limit once (``shipped_forced_reset``: the seed and when)."""
     policy = load_controller("pretrained:acrobot-hardware", "acrobot").to_bundle()
-    scores = score_on_seeds(policy, "acrobot", [11], "hardware_2025", duration=13.0)
+    seeds, duration = [shipped_forced_reset.SEED], shipped_forced_reset.DURATION
+    scores = score_on_seeds(policy, "acrobot", seeds, "hardware_2025", duration=duration)
     assert scores.forced_resets == (1, 0)
     assert SeedScores.from_dict(scores.to_dict()) == scores
     old = {k: v for k, v in scores.to_dict().items() if k != "forced_resets"}  # a selection file from before
     assert SeedScores.from_dict(old).forced_resets is None
     rows = [CheckpointScores(KeptCheckpoint(f, Path(f"/r/{f}.pt"), 1, 0), s) for f, s in ((1, scores), (2, old))]
     rows[1] = CheckpointScores(rows[1].checkpoint, SeedScores.from_dict(old))
-    selection = CheckpointSelection("/r", "acrobot", "hardware_2025", 13.0, (11,), (10,), rows, 0, None, [])
+    selection = CheckpointSelection("/r", "acrobot", "hardware_2025", duration, tuple(seeds), (10,), rows, 0, None, [])
     assert selection.markdown().splitlines()[4:6] == [
         f"| 0.00M | **{scores.mean:.3f} ± 0.000** | 0 | 1, 0 |",
         f"| 0.00M | {scores.mean:.3f} ± 0.000 | 0 | – |",

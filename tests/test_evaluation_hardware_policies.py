@@ -7,6 +7,7 @@ import pickle
 
 import numpy as np
 import pytest
+import shipped_forced_reset
 import torch
 from released_policy_reference import numpy_released_policy, random_states
 
@@ -48,17 +49,18 @@ def test_hardware_weights_score_under_the_hardware_protocol(reference_dir, robot
 
 
 def test_the_position_limit_forces_a_reset_of_the_shipped_acrobot():
-    # seed 11: after the second scheduled reset (10.23-11.23 s) the next swing-up winds a joint past 3.5π at 12.27 s
-    # (docs/hardware_stage.md, forced resets at the position limit; the only one on seeds 10-19, none on 0-9)
-    result = evaluate("pretrained:acrobot-hardware", "acrobot", [11], protocol="hardware_2025", duration=13.0)
+    seeds, duration = [shipped_forced_reset.SEED], shipped_forced_reset.DURATION
+    result = evaluate("pretrained:acrobot-hardware", "acrobot", seeds, protocol="hardware_2025", duration=duration)
     assert result.forced_resets.tolist() == [[1, 0]]
     assert result.trials()[0]["forced_resets"] == {"position": 1, "velocity": 0}
     assert result.to_dict()["forced_resets"] == {"position": 1, "velocity": 0}
     (*scheduled, (forced_start, forced_end)) = result.reset_intervals[0]
-    assert len(scheduled) == 2 and forced_start == pytest.approx(12.266) and forced_end == math.inf
-    assert result.schedule.trial(0)["reset_times"][2] > 13.0  # the 3rd scheduled reset was not due yet
+    assert len(scheduled) == shipped_forced_reset.SCHEDULED_BEFORE and forced_end == math.inf
+    assert forced_start == pytest.approx(shipped_forced_reset.FORCED_AT)
+    assert result.schedule.trial(0)["reset_times"][len(scheduled)] > duration  # the next scheduled reset was not due
     assert "forced resets: 1 position" in result.table()
-    assert evaluate("pretrained:acrobot-hardware", "acrobot", [11], duration=13.0).forced_resets.tolist() == [[0, 0]]
+    simulation = evaluate("pretrained:acrobot-hardware", "acrobot", seeds, duration=duration)
+    assert simulation.forced_resets.tolist() == [[0, 0]]
 
 
 def test_two_output_bundle_round_trip(reference_dir, tmp_path):

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+import shipped_forced_reset
 import torch
 from hydra import compose, initialize_config_dir
 
@@ -83,10 +84,11 @@ def test_the_training_evaluator_runs_a_two_output_policy_under_the_hardware_prot
 
 
 def test_the_training_evaluator_counts_the_resets_a_limit_forced():
-    """The shipped acrobot passes the position limit once on seed 11 (at 12.27 s; docs/hardware_stage.md):
+    """The shipped acrobot passes the position limit once (``shipped_forced_reset``: the seed and when):
     the training evaluator logs it per trial beside the score, and the simulation protocol has no such limit."""
     bundle = load_controller("pretrained:acrobot-hardware", "acrobot").to_bundle()
-    overrides = [*TINY, "eval.kind=realai", "eval.seeds=[11]", "eval.duration=13.0", "robot=acrobot"]
+    overrides = [*TINY, "eval.kind=realai", f"eval.seeds=[{shipped_forced_reset.SEED}]", "robot=acrobot",
+                 f"eval.duration={shipped_forced_reset.DURATION}"]
     hardware = make_evaluator(_config([*overrides, "eval.protocol=hardware_2025"]))(bundle, None)
     simulation = make_evaluator(_config([*overrides, "eval.protocol=sim_2025"]))(bundle, None)
     assert (hardware["forced_position"], hardware["forced_velocity"]) == (1.0, 0.0)
