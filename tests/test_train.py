@@ -146,6 +146,12 @@ def test_recipe_none_is_table_one_of_the_report():
         ["env.reset_std=[6.0,6.0,2.0,2.0]", "algo.entropy_lmbda=null", "env.max_episode_steps=1000"],
         ["+experiment=acrobot_one_run"],
         ["+experiment=pendubot_one_run"],
+        ["+experiment=acrobot_one_run_uptime_bonus"],
+        [
+            "+experiment=acrobot_one_run_uptime_bonus",  # the bonus from the recipe's end instead, as its header says
+            "env.reward.uptime_bonus.at=[40_000_000]",
+            "algo.total_frames=52_000_000",
+        ],
         ["recipe=none", "algo.lr={kind:cosine,start:5e-4,end:5e-5}", "collector=multi_sync"],  # not an env value
         ["~algo.lr", "+algo.lr={kind:cosine,start:5e-4,end:5e-5}"],  # a recipe's schedule replaced by another kind
     ],
@@ -172,8 +178,9 @@ def test_presets_compose_and_validate(overrides):
     ],
 )
 def test_one_run_presets_end_where_the_shipped_chain_did(preset, robot, final):
-    """A one-run preset starts from Table I and its schedules end at the values of the shipped policy's chain
-    (its last step's config, recorded in the shipped file; the pendubot's lr goes on to its last branch's 5e-5)."""
+    """A one-run preset starts from Table I and its schedules end at the values of the chain's shipped policy (its
+    last step's config, recorded in the shipped file; the pendubot's lr goes on to its last branch's 5e-5). The
+    shipped acrobot is now one run of the uptime-bonus preset, which ends at the same values but the bonus."""
     from areapo_torchrl.training.scheduled_values import RunSchedules
 
     cfg = compose_config([f"+experiment={preset}"])
@@ -185,10 +192,28 @@ def test_one_run_presets_end_where_the_shipped_chain_did(preset, robot, final):
     assert (start["algo.tau"], start["algo.lr"], start["env.p_trunc"]) == (1.5, 5e-4, 0.005)
     assert {name: end[name] for name in final} == final
     shipped = torch.load(PROJECT_ROOT / "areapo_torchrl" / "pretrained" / f"{robot}.pt", weights_only=True)
-    chain = shipped["training"]["config"]
+    shipped_end = RunSchedules.from_config(OmegaConf.create(shipped["training"]["config"])).values(
+        shipped["training"]["frames"] - 8192
+    )  # the shipped acrobot is a one-run file (schedules), the pendubot the chain's last step (constants)
     for name in final:
         if name != "algo.lr":
-            assert OmegaConf.select(OmegaConf.create(chain), name) == final[name], name
+            assert shipped_end[name] == final[name], name
+
+
+def test_the_acrobot_uptime_bonus_preset_is_the_one_run_recipe_with_the_bonus_from_30m():
+    """``+experiment=acrobot_one_run_uptime_bonus`` changes one thing of the acrobot one-run recipe: b = 0 → 1 at
+    30M frames (and its run name), so a run of the recipe resumed before 30M continues as this preset from scratch."""
+    from areapo_torchrl.training.scheduled_values import RunSchedules
+
+    base = OmegaConf.to_container(compose_config(["+experiment=acrobot_one_run"]), resolve=True)
+    bonus = OmegaConf.to_container(compose_config(["+experiment=acrobot_one_run_uptime_bonus"]), resolve=True)
+    assert bonus["env"]["reward"].pop("uptime_bonus") == {"kind": "steps", "values": [0.0, 1.0], "at": [30_000_000]}
+    assert base["env"]["reward"].pop("uptime_bonus") == 0.0
+    names = (base.pop("run_name"), bonus.pop("run_name"))
+    assert names == ("acrobot_one_run_seed0", "acrobot_one_run_uptime_bonus_seed0")
+    assert bonus == base
+    schedules = RunSchedules.from_config(compose_config(["+experiment=acrobot_one_run_uptime_bonus"]))
+    assert [schedules.values(f)["env.reward.uptime_bonus"] for f in (0, 29_999_999, 30_000_000)] == [0.0, 0.0, 1.0]
 
 
 def test_the_default_recipe_is_the_robots_one_run_and_the_presets_start_from_the_groups():
