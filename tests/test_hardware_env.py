@@ -15,7 +15,6 @@ from torchrl.envs import TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
 from areapo_torchrl.envs import DoublePendulumEnv, PlantParams, make_training_env
-from areapo_torchrl.evaluation.controllers import PRETRAINED_DIR
 from areapo_torchrl.training.builders import env_kwargs, make_actor_critic, make_env
 from areapo_torchrl.training.config_validation import ConfigError, validate_config
 from areapo_torchrl.training.scheduled_values import RunSchedules
@@ -464,18 +463,6 @@ def test_the_late_limit_randomised_acrobot_experiment_adds_half_width_plants_fro
     schedules = preset_schedules("acrobot_hardware_late_limit_randomized")
     assert_randomised_from(schedules, 48_000_000, 0.5)
     assert schedules.values(48_000_000)["env.position_limit.limit"] == pytest.approx(3.5 * math.pi)
-
-
-def test_the_shipped_acrobot_hardware_policy_records_its_one_command_preset():
-    """``pretrained:acrobot-hardware`` is one run of ``+experiment=acrobot_hardware_late_limit_randomized`` (seed 0):
-    its recorded config is the preset's, but for where the run resumed from (docs/hardware_stage.md)."""
-    shipped = torch.load(PRETRAINED_DIR / "acrobot-hardware.pt", weights_only=False)
-    recorded = OmegaConf.create(shipped["training"]["config"])
-    assert shipped["training"]["started_from"] == []  # no init_from chain
-    recorded.resume = None
-    overrides = ["seed=0", "device.num_threads=2", "env.compile_dynamics=true"]
-    preset = compose_config(["+experiment=acrobot_hardware_late_limit_randomized", *overrides])
-    assert OmegaConf.to_container(recorded, resolve=True) == OmegaConf.to_container(preset, resolve=True)
 
 
 def test_env_compile_dynamics_reaches_the_training_env():

@@ -216,6 +216,29 @@ def test_the_acrobot_uptime_bonus_preset_is_the_one_run_recipe_with_the_bonus_fr
     assert [schedules.values(f)["env.reward.uptime_bonus"] for f in (0, 29_999_999, 30_000_000)] == [0.0, 0.0, 1.0]
 
 
+@pytest.mark.parametrize(
+    ("name", "command"),
+    [
+        # pretrained:acrobot-hardware (docs/hardware_stage.md)
+        ("acrobot-hardware", ["+experiment=acrobot_hardware_late_limit_randomized", "seed=0", "device.num_threads=2",
+                              "env.compile_dynamics=true"]),
+        # pretrained:acrobot, the bonus from 40M (docs/training.md, "The uptime bonus for the acrobot")
+        ("acrobot", ["+experiment=acrobot_one_run_uptime_bonus", "env.reward.uptime_bonus.at=[40_000_000]",
+                     "algo.total_frames=52_000_000", "seed=2", "device.num_threads=1"]),
+    ],
+)
+def test_the_shipped_one_command_policies_record_their_command(name, command):
+    """``pretrained:<name>`` is one run of one documented command: its recorded config is that command's, but for
+    where the run resumed from, and no ``init_from`` chain led to it."""
+    shipped = torch.load(PROJECT_ROOT / "areapo_torchrl" / "pretrained" / f"{name}.pt", weights_only=False)
+    recorded = OmegaConf.create(shipped["training"]["config"])
+    assert shipped["training"]["started_from"] == []
+    recorded.resume = None
+    assert OmegaConf.to_container(recorded, resolve=True) == OmegaConf.to_container(
+        compose_config(command), resolve=True
+    )
+
+
 def test_the_default_recipe_is_the_robots_one_run_and_the_presets_start_from_the_groups():
     """``python recipes/train.py`` is the pendubot's one-run recipe, ``robot=acrobot`` the acrobot's (the
     ``+experiment=<robot>_one_run`` presets are the same configs); every other preset starts from the config groups
