@@ -24,11 +24,13 @@ from omegaconf import OmegaConf
 
 from areapo_torchrl.checkpoint import CheckpointError, export_policy, load_checkpoint
 from areapo_torchrl.evaluation import PolicyController, load_controller
+from areapo_torchrl.evaluation.controllers import PRETRAINED_DIR
 from areapo_torchrl.evaluation.evaluation_log import EVALUATIONS_CSV, read_evaluation_log
 from areapo_torchrl.modules.networks import PolicyNetwork
 from areapo_torchrl.training import loop
 from areapo_torchrl.training.config_validation import ConfigError, validate_config
 from areapo_torchrl.training.loop import train
+from areapo_torchrl.training.scheduled_values import RunSchedules
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 CONFIG_DIR = PROJECT_ROOT / "configs"
@@ -181,8 +183,6 @@ def test_one_run_presets_end_where_the_shipped_chain_did(preset, robot, final):
     """A one-run preset starts from Table I and its schedules end at the values of the chain's shipped policy (its
     last step's config, recorded in the shipped file; the pendubot's lr goes on to its last branch's 5e-5). The
     shipped acrobot is now one run of the uptime-bonus preset, which ends at the same values but the bonus."""
-    from areapo_torchrl.training.scheduled_values import RunSchedules
-
     cfg = compose_config([f"+experiment={preset}"])
     assert (cfg.robot.name, cfg.env.encoding, cfg.algo.total_frames) == (robot, "trig", 40_000_000)
     assert cfg.algo.target_kl == 0.02  # seed 0 of each collapsed without the KL early stop
@@ -191,7 +191,7 @@ def test_one_run_presets_end_where_the_shipped_chain_did(preset, robot, final):
     start, end = schedules.values(0), schedules.values(cfg.algo.total_frames - 8192)
     assert (start["algo.tau"], start["algo.lr"], start["env.p_trunc"]) == (1.5, 5e-4, 0.005)
     assert {name: end[name] for name in final} == final
-    shipped = torch.load(PROJECT_ROOT / "areapo_torchrl" / "pretrained" / f"{robot}.pt", weights_only=True)
+    shipped = torch.load(PRETRAINED_DIR / f"{robot}.pt", weights_only=True)
     shipped_end = RunSchedules.from_config(OmegaConf.create(shipped["training"]["config"])).values(
         shipped["training"]["frames"] - 8192
     )  # the shipped acrobot is a one-run file (schedules), the pendubot the chain's last step (constants)
@@ -203,16 +203,15 @@ def test_one_run_presets_end_where_the_shipped_chain_did(preset, robot, final):
 def test_the_acrobot_uptime_bonus_preset_is_the_one_run_recipe_with_the_bonus_from_30m():
     """``+experiment=acrobot_one_run_uptime_bonus`` changes one thing of the acrobot one-run recipe: b = 0 → 1 at
     30M frames (and its run name), so a run of the recipe resumed before 30M continues as this preset from scratch."""
-    from areapo_torchrl.training.scheduled_values import RunSchedules
-
+    preset = compose_config(["+experiment=acrobot_one_run_uptime_bonus"])
     base = OmegaConf.to_container(compose_config(["+experiment=acrobot_one_run"]), resolve=True)
-    bonus = OmegaConf.to_container(compose_config(["+experiment=acrobot_one_run_uptime_bonus"]), resolve=True)
+    bonus = OmegaConf.to_container(preset, resolve=True)
     assert bonus["env"]["reward"].pop("uptime_bonus") == {"kind": "steps", "values": [0.0, 1.0], "at": [30_000_000]}
     assert base["env"]["reward"].pop("uptime_bonus") == 0.0
     names = (base.pop("run_name"), bonus.pop("run_name"))
     assert names == ("acrobot_one_run_seed0", "acrobot_one_run_uptime_bonus_seed0")
     assert bonus == base
-    schedules = RunSchedules.from_config(compose_config(["+experiment=acrobot_one_run_uptime_bonus"]))
+    schedules = RunSchedules.from_config(preset)
     assert [schedules.values(f)["env.reward.uptime_bonus"] for f in (0, 29_999_999, 30_000_000)] == [0.0, 0.0, 1.0]
 
 
@@ -230,7 +229,7 @@ def test_the_acrobot_uptime_bonus_preset_is_the_one_run_recipe_with_the_bonus_fr
 def test_the_shipped_one_command_policies_record_their_command(name, command):
     """``pretrained:<name>`` is one run of one documented command: its recorded config is that command's, but for
     where the run resumed from, and no ``init_from`` chain led to it."""
-    shipped = torch.load(PROJECT_ROOT / "areapo_torchrl" / "pretrained" / f"{name}.pt", weights_only=False)
+    shipped = torch.load(PRETRAINED_DIR / f"{name}.pt", weights_only=True)
     recorded = OmegaConf.create(shipped["training"]["config"])
     assert shipped["training"]["started_from"] == []
     recorded.resume = None
