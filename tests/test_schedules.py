@@ -19,7 +19,7 @@ from areapo_torchrl.training.scheduled_values import (
     resume_may_extend,
     run_schedules,
 )
-from areapo_torchrl.training.schedules import ScheduleError, parse_schedule, schedule_problems
+from areapo_torchrl.training.schedules import ScheduleError, checked_schedule, parse_schedule, schedule_problems
 from areapo_torchrl.transforms import (
     BernoulliTruncation,
     DisturbanceReset,
@@ -152,6 +152,19 @@ def test_problems_name_each_value_out_of_range():
     assert schedule_problems(-3, name="t", ok=ok, allowed=">= 0") == ["t: must be >= 0, got -3.0"]
     cosine = {"kind": "cosine", "start": 1, "end": 0}
     assert schedule_problems(cosine, name="t", ok=ok, allowed=">= 0", until=5) == []
+
+
+def test_checked_schedule_returns_the_parsed_schedule_only_without_problems():
+    steps = {"kind": "steps", "values": [0.0, 1.0], "at": [4]}
+    schedule, problems = checked_schedule(steps, name="b", ok=lambda v: v >= 0, allowed=">= 0", until=10)
+    assert problems == [] and schedule == parse_schedule(steps, name="b", until=10)
+    assert not schedule.is_constant and schedule.highest() == 1.0
+    assert checked_schedule(steps, name="b", ok=lambda v: v > 0, allowed="> 0") == (
+        None,
+        ["b.values[0]: must be > 0, got 0.0"],
+    )
+    bad_kind, problems = checked_schedule({"kind": "wave"}, name="b", ok=lambda v: True, allowed="any")
+    assert bad_kind is None and len(problems) == 1 and "'wave'" in problems[0]
 
 
 # ----------------------------------------------------------------------------------------------- applied to a run

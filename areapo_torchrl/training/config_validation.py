@@ -19,7 +19,7 @@ from areapo_torchrl.evaluation.controllers import available_pretrained, pretrain
 from areapo_torchrl.evaluation.protocol import PROTOCOLS
 from areapo_torchrl.robots import AI_OLYMPICS_ROBOTS
 from areapo_torchrl.training.scheduled_values import SCHEDULED_FIELDS
-from areapo_torchrl.training.schedules import Schedule, parse_schedule, schedule_problems
+from areapo_torchrl.training.schedules import Schedule, checked_schedule
 from areapo_torchrl.transforms.functional import ENCODINGS
 
 ACTIVATIONS = ("relu", "tanh", "elu", "silu", "leaky_relu")
@@ -68,6 +68,7 @@ class _Checker:
     def __init__(self, cfg: DictConfig) -> None:
         self.cfg = cfg
         self.errors: list[str] = []
+        self.schedules: dict[str, Schedule] = {}  # the valid scheduled fields, by name
 
     def get(self, name: str) -> Any:
         value = OmegaConf.select(self.cfg, name, default=_MISSING, throw_on_missing=False)
@@ -124,18 +125,23 @@ class _Checker:
         size: int | None = None,
         until: Any = None,
         infinite: bool = False,
-    ) -> None:
+    ) -> Schedule | None:
         """A value that may follow a schedule over frames (``training.schedules``): a number (a list of ``size``
-        numbers; +∞ too if ``infinite``) or a schedule mapping, whose every value must satisfy ``ok``."""
+        numbers; +∞ too if ``infinite``) or a schedule mapping, whose every value must satisfy ``ok``. Returns the
+        parsed schedule (None when the value has problems) and keeps it in ``self.schedules``."""
         value = self.get(name)
         if value is _MISSING:
             self.errors.append(f"{name}: missing (expected {allowed} or a schedule of them)")
-            return
+            return None
         spec = OmegaConf.to_container(value, resolve=True) if isinstance(value, (DictConfig, ListConfig)) else value
         until = until if _is_int(until) and until > 0 else None
-        self.errors.extend(
-            schedule_problems(spec, name=name, size=size, ok=ok, allowed=allowed, until=until, infinite=infinite)
+        schedule, problems = checked_schedule(
+            spec, name=name, size=size, ok=ok, allowed=allowed, until=until, infinite=infinite
         )
+        self.errors.extend(problems)
+        if schedule is not None:
+            self.schedules[name] = schedule
+        return schedule
 
     def floats(self, name: str, length: int, ok: Callable[[float], bool], allowed: str) -> Any:
         return self.check(
@@ -255,8 +261,7 @@ def validate_config(cfg: DictConfig) -> DictConfig:
         if c.get(f"env.{name}.limit") is not None:
             c.schedule(f"env.{name}.limit", ok, allowed, until=total_frames, infinite=True)
         terminate = c.boolean(f"env.{name}.terminate")
-        c.schedule(f"env.{name}.penalty", lambda v: v >= 0, "a finite number >= 0", until=total_frames)
-        penalty = _parsed(c.get(f"env.{name}.penalty"), f"env.{name}.penalty", total_frames)
+        penalty = c.schedule(f"env.{name}.penalty", lambda v: v >= 0, "a finite number >= 0", until=total_frames)
         never_penalised = penalty is not None and penalty.highest() == 0
         if c.get(f"env.{name}.limit") is not None and terminate is False and never_penalised:
             c.errors.append(
@@ -279,7 +284,7 @@ def validate_config(cfg: DictConfig) -> DictConfig:
         c.errors.append(f"collector.num_workers: must be 1 for collector=single, got {workers}")
     if c.get("collector.name") != "single":
         for name in _ENV_SCHEDULES:
-            if _changes(c.get(name), name, total_frames):
+            if name in c.schedules and not c.schedules[name].is_constant:
                 c.errors.append(
                     f"{name}: must be constant with collector={c.get('collector.name')} (its envs live in worker "
                     "processes, where a schedule cannot reach them); use collector=single to schedule env values "
@@ -334,27 +339,7 @@ def validate_config(cfg: DictConfig) -> DictConfig:
     return cfg
 
 
-_ENV_SCHEDULES = {field.name: field for field in SCHEDULED_FIELDS if field.is_env}
-
-
-def _parsed(value: Any, name: str, total_frames: Any) -> Schedule | None:
-    """The :class:`Schedule` of the scheduled env field ``name``'s config value (a plain value or a schedule
-    mapping); None for a value with problems, which the field's own check reports."""
-    if value is _MISSING:
-        return None
-    until = total_frames if _is_int(total_frames) and total_frames > 0 else None
-    try:
-        spec = OmegaConf.to_container(value, resolve=True) if isinstance(value, (DictConfig, ListConfig)) else value
-        field = _ENV_SCHEDULES[name]
-        return parse_schedule(spec, name=name, size=field.size, until=until, infinite=field.limit)
-    except (ValueError, TypeError):
-        return None
-
-
-def _changes(value: Any, name: str, total_frames: Any) -> bool:
-    """Whether a schedule spec takes more than one value (False for a plain value or a spec with problems)."""
-    schedule = _parsed(value, name, total_frames) if isinstance(value, DictConfig) else None
-    return schedule is not None and not schedule.is_constant
+_ENV_SCHEDULES = tuple(field.name for field in SCHEDULED_FIELDS if field.is_env)
 
 
 def _check_randomization(c: _Checker) -> None:

@@ -33,7 +33,15 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["SCHEDULE_KINDS", "Schedule", "ScheduleError", "Value", "parse_schedule", "schedule_problems"]
+__all__ = [
+    "SCHEDULE_KINDS",
+    "Schedule",
+    "ScheduleError",
+    "Value",
+    "checked_schedule",
+    "parse_schedule",
+    "schedule_problems",
+]
 
 SCHEDULE_KINDS = ("constant", "linear", "cosine", "steps")
 
@@ -220,6 +228,32 @@ def parse_schedule(
     return Schedule(kind, start, end, begin=int(first), until=int(last))
 
 
+def checked_schedule(
+    spec: Any,
+    *,
+    name: str,
+    size: int | None = None,
+    ok: Callable[[float], bool],
+    allowed: str,
+    until: int | None = None,
+    infinite: bool = False,
+) -> tuple[Schedule | None, list[str]]:
+    """The parsed schedule of ``spec`` (None when it has problems) and its config-validation lines (``name:
+    problem, got value``): the spec's own problems, else each of its start/end/step values that fails ``ok``
+    (``allowed`` says what that is). A linear or cosine schedule is monotone between its ends, so checking those
+    suffices."""
+    try:
+        schedule = parse_schedule(spec, name=name, size=size, until=until, infinite=infinite)
+    except ScheduleError as error:
+        return None, [str(error)]
+    problems = []
+    for label, value in _labelled_extremes(schedule, name, spec):
+        entries = value if isinstance(value, tuple) else (value,)
+        if not all(ok(x) for x in entries):
+            problems.append(f"{label}: must be {allowed}, got {_plain(value)!r}")
+    return (None if problems else schedule), problems
+
+
 def schedule_problems(
     spec: Any,
     *,
@@ -230,19 +264,8 @@ def schedule_problems(
     until: int | None = None,
     infinite: bool = False,
 ) -> list[str]:
-    """Config-validation lines (``name: problem, got value``) for a schedule spec whose every value must satisfy
-    ``ok`` (``allowed`` says what that is): the spec's own problems, else each of its start/end/step values that
-    fails ``ok``. A linear or cosine schedule is monotone between its ends, so checking those suffices."""
-    try:
-        schedule = parse_schedule(spec, name=name, size=size, until=until, infinite=infinite)
-    except ScheduleError as error:
-        return [str(error)]
-    problems = []
-    for label, value in _labelled_extremes(schedule, name, spec):
-        entries = value if isinstance(value, tuple) else (value,)
-        if not all(ok(x) for x in entries):
-            problems.append(f"{label}: must be {allowed}, got {_plain(value)!r}")
-    return problems
+    """The config-validation lines of :func:`checked_schedule` alone."""
+    return checked_schedule(spec, name=name, size=size, ok=ok, allowed=allowed, until=until, infinite=infinite)[1]
 
 
 def _labelled_extremes(schedule: Schedule, name: str, spec: Any) -> list[tuple[str, Value]]:
