@@ -13,7 +13,13 @@ from pathlib import Path
 
 import pytest
 
-from areapo_torchrl.evaluation.evaluation_log import EVALUATIONS_CSV, EvaluationLog, read_evaluation_log
+from areapo_torchrl.evaluation.evaluation_log import (
+    EVALUATIONS_CSV,
+    EvaluationLog,
+    evaluation_history,
+    read_evaluation_log,
+    run_dir_of_checkpoint,
+)
 from areapo_torchrl.evaluation.plots import plot_learning_curve
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
@@ -79,11 +85,48 @@ def test_a_log_gains_new_columns_once_and_keeps_its_rows(tmp_path):
     rows = read_evaluation_log(run)
     assert [r["score"] for r in rows] == [0.1, 0.3, 0.5, 0.6] and math.isnan(rows[0]["forced"])
     assert [r["forced"] for r in rows[2:]] == [2.0, 0.0]
-    assert not list(run.glob(".*migrating"))
+    assert not list(run.glob(".*staging"))
     # a metric dropped (not only added) is still refused, and the log is left as it was
     with pytest.raises(ValueError, match=r"columns .*differ from the log's"):
         EvaluationLog(run / EVALUATIONS_CSV).write(frames=5, iteration=1, wall_time_s=1.0, scores={"forced": 1})
     assert len((run / EVALUATIONS_CSV).read_text().splitlines()) == 5
+
+
+def test_the_history_a_resumed_run_continues_is_the_lineage_up_to_its_checkpoint():
+    def row(frames, score):
+        return {"frames": frames, "iteration": frames // 10, "wall_time_s": frames / 100, "score": score}
+
+    # evaluated to 40, resumed from 20 (the rows at 30 and 40 are an abandoned branch), then on to 50
+    rows = [row(10, 0.1), row(20, 0.2), row(30, 0.3), row(40, 0.4), row(30, 0.35), row(40, 0.45), row(50, 0.5)]
+    assert evaluation_history(rows, 40) == [row(10, 0.1), row(20, 0.2), row(30, 0.35), row(40, 0.45)]
+    assert evaluation_history(rows, 35) == [row(10, 0.1), row(20, 0.2), row(30, 0.35)]
+    assert evaluation_history(rows, 5) == []
+
+
+def test_a_new_log_inherits_rows_once_atomically(tmp_path):
+    source = _write_run(tmp_path / "source", [0.1, 0.3, 0.5])
+    rows = read_evaluation_log(source)[:2]
+    log = EvaluationLog(tmp_path / "new" / EVALUATIONS_CSV)
+    (tmp_path / "new").mkdir()
+    assert log.inherit(rows) is True
+    assert (tmp_path / "new" / EVALUATIONS_CSV).read_text().splitlines() == (
+        (source / EVALUATIONS_CSV).read_text().splitlines()[:3]
+    )  # frames and iteration stay integers, the floats round-trip
+    log.write(frames=3_000_000, iteration=366, wall_time_s=180.5, scores={"score": 0.7, "uptime": 42.0})
+    assert [r["score"] for r in read_evaluation_log(tmp_path / "new")] == [0.1, 0.3, 0.7]
+    assert EvaluationLog(tmp_path / "new" / EVALUATIONS_CSV).inherit(rows) is False  # it has rows: left as it is
+    assert len(read_evaluation_log(tmp_path / "new")) == 3 and not list((tmp_path / "new").glob(".*staging"))
+    assert EvaluationLog(tmp_path / "empty.csv").inherit([]) is False and not (tmp_path / "empty.csv").exists()
+    with pytest.raises(ValueError, match=r"inherited rows must share one set of columns"):
+        EvaluationLog(tmp_path / "mixed.csv").inherit([rows[0], {**rows[1], "extra": 1.0}])
+
+
+def test_the_run_dir_of_a_checkpoint_is_the_nearest_one_with_a_log(tmp_path):
+    run = _write_run(tmp_path / "run", [0.1])
+    (run / "checkpoints" / "kept").mkdir(parents=True)
+    assert run_dir_of_checkpoint(run / "checkpoints" / "last.pt") == run.resolve()
+    assert run_dir_of_checkpoint(run / "checkpoints" / "kept" / "2000000.pt") == run.resolve()
+    assert run_dir_of_checkpoint(tmp_path / "elsewhere" / "policy.pt") is None
 
 
 def test_reading_a_bad_log_names_the_file(tmp_path):

@@ -10,6 +10,7 @@ import math
 import os
 import re
 import shlex
+import shutil
 import signal
 import subprocess
 import sys
@@ -219,11 +220,26 @@ def test_the_acrobot_uptime_bonus_preset_is_the_one_run_recipe_with_the_bonus_fr
     ("name", "command"),
     [
         # pretrained:acrobot-hardware (docs/hardware_stage.md)
-        ("acrobot-hardware", ["+experiment=acrobot_hardware_late_limit_randomized", "seed=0", "device.num_threads=2",
-                              "env.compile_dynamics=true"]),
+        (
+            "acrobot-hardware",
+            [
+                "+experiment=acrobot_hardware_late_limit_randomized",
+                "seed=0",
+                "device.num_threads=2",
+                "env.compile_dynamics=true",
+            ],
+        ),
         # pretrained:acrobot, the bonus from 40M (docs/training.md, "The uptime bonus for the acrobot")
-        ("acrobot", ["+experiment=acrobot_one_run_uptime_bonus", "env.reward.uptime_bonus.at=[40_000_000]",
-                     "algo.total_frames=52_000_000", "seed=2", "device.num_threads=1"]),
+        (
+            "acrobot",
+            [
+                "+experiment=acrobot_one_run_uptime_bonus",
+                "env.reward.uptime_bonus.at=[40_000_000]",
+                "algo.total_frames=52_000_000",
+                "seed=2",
+                "device.num_threads=1",
+            ],
+        ),
     ],
 )
 def test_the_shipped_one_command_policies_record_their_command(name, command):
@@ -247,11 +263,21 @@ def test_the_default_recipe_is_the_robots_one_run_and_the_presets_start_from_the
         default = compose_config(overrides)
         assert as_dict(default) == as_dict(compose_config([f"+experiment={robot}_one_run"]))
         assert (default.run_name, default.env.name, default.algo.total_frames) == (
-            f"{robot}_one_run_seed0", "icra2025_trig", 40_000_000)
+            f"{robot}_one_run_seed0",
+            "icra2025_trig",
+            40_000_000,
+        )
         assert as_dict(compose_config([*overrides, "recipe=none"])) != as_dict(default)
-    for preset in ("smoke", "iros2024", "acrobot_hardware", "pendubot_hardware", "acrobot_hardware_randomized",
-                   "acrobot_hardware_randomized_28m", "acrobot_hardware_late_limit",
-                   "acrobot_hardware_late_limit_randomized"):
+    for preset in (
+        "smoke",
+        "iros2024",
+        "acrobot_hardware",
+        "pendubot_hardware",
+        "acrobot_hardware_randomized",
+        "acrobot_hardware_randomized_28m",
+        "acrobot_hardware_late_limit",
+        "acrobot_hardware_late_limit_randomized",
+    ):
         composed = compose_config([f"+experiment={preset}"])
         assert as_dict(composed) == as_dict(compose_config([f"+experiment={preset}", "recipe=none"])), preset
         assert composed.algo.target_kl is None, preset  # no one-run setting leaks into it
@@ -413,10 +439,26 @@ def test_evaluations_csv_has_a_row_per_evaluation(tiny_runs):
     assert [r["score"] for r in rows] == [h["eval/score"] for h in evaluations]  # exact: floats round-trip
     assert [r["mean_reward"] for r in rows] == [h["eval/mean_reward"] for h in evaluations]
     assert 0 < rows[0]["wall_time_s"] < rows[1]["wall_time_s"]
-    # a resumed run logs into its own run dir, its wall time continuing from the checkpoint's
-    resumed_rows = read_evaluation_log(resumed.run_dir)
-    assert [r["frames"] for r in resumed_rows] == [1024]
-    assert resumed_rows[0]["wall_time_s"] > _state(half.last_checkpoint)["wall_time_s"] > 0
+    # a run resumed into a new run dir starts its log with the curve it continues (the first run's rows up to the
+    # checkpoint's frames), then logs its own, its wall time continuing from the checkpoint's
+    half_rows, resumed_rows = read_evaluation_log(half.run_dir), read_evaluation_log(resumed.run_dir)
+    assert [r["frames"] for r in half_rows] == [512] and [r["frames"] for r in resumed_rows] == [512, 1024]
+    assert resumed_rows[0] == half_rows[0]
+    assert resumed_rows[1]["wall_time_s"] > _state(half.last_checkpoint)["wall_time_s"] > 0
+
+
+def test_a_run_resumed_in_its_own_dir_copies_no_row_and_one_resumed_elsewhere_each_row_once(tiny_runs, tmp_path):
+    half = tiny_runs[1]
+    own = tmp_path / "own"
+    shutil.copytree(half.run_dir, own)
+    train(compose_config([*TINY, f"resume={own / 'checkpoints' / 'last.pt'}"]), run_dir=own)
+    assert [r["frames"] for r in read_evaluation_log(own)] == [512, 1024]  # its own rows, none copied
+    # resumed again, into a new dir: that run's two rows once, then its own (the truncation: test_learning_curve)
+    longer = train(
+        compose_config([*TINY, "algo.total_frames=1280", f"resume={own / 'checkpoints' / 'last.pt'}"]),
+        run_dir=tmp_path / "longer",
+    )
+    assert [r["frames"] for r in read_evaluation_log(longer.run_dir)] == [512, 1024, 1280]
 
 
 def test_same_seed_gives_the_same_run_and_another_seed_does_not(tiny_runs, tmp_path):
@@ -538,9 +580,11 @@ def test_a_checkpoint_with_renamed_config_keys_resumes_and_fine_tunes_under_the_
         state["config"][section][old_leaf] = state["config"][section].pop(new_leaf)
     old = tmp_path / "old.pt"
     torch.save(state, old)
-    assert load_checkpoint(old)["config"] == migrate_config(state["config"]) == _state(tiny_runs[1].last_checkpoint)[
-        "config"
-    ]
+    assert (
+        load_checkpoint(old)["config"]
+        == migrate_config(state["config"])
+        == _state(tiny_runs[1].last_checkpoint)["config"]
+    )
     assert train(compose_config([*TINY, f"resume={old}"]), run_dir=tmp_path / "resumed").frames == 1024
     tuned = compose_config([*TINY, "algo.total_frames=768", f"init_from={old}"])
     assert train(tuned, run_dir=tmp_path / "tuned").frames == 768
@@ -709,7 +753,14 @@ def test_smoke_experiment_runs_from_the_command_line(tmp_path):
         assert metric.encode() in record, metric
     assert (run_dir / ".hydra" / "config.yaml").is_file()
     assert _csv_header(run_dir) == [
-        "frames", "iteration", "wall_time_s", "score", "uptime", "n_swingups", "forced_position", "forced_velocity"
+        "frames",
+        "iteration",
+        "wall_time_s",
+        "score",
+        "uptime",
+        "n_swingups",
+        "forced_position",
+        "forced_velocity",
     ]
     assert [r["frames"] for r in read_evaluation_log(run_dir)] == [1024, 2048]
     for name in ("last.pt", "best.pt"):

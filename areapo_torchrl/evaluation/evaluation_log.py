@@ -10,6 +10,11 @@ row is appended, flushed and fsynced as it is written, so a crash loses nothing 
 
 A resumed run whose evaluator returns metrics that the log lacks (a log written before ``forced_position`` and
 ``forced_velocity`` existed) rewrites the log once, atomically, with the new columns, ``nan`` in the rows before.
+
+A run resumed into a new run dir from another run's checkpoint starts its log with the learning curve it continues:
+:func:`evaluation_history` of the other run's log (found by :func:`run_dir_of_checkpoint`) up to the checkpoint's
+frames, written by :meth:`EvaluationLog.inherit`. Each run dir's log is then its policy's whole learning curve, as
+for a run resumed in its own dir.
 """
 
 from __future__ import annotations
@@ -18,14 +23,17 @@ import csv
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 __all__ = [
     "CURVE_COLUMNS",
     "EVALUATIONS_CSV",
     "RUN_COLUMNS",
     "EvaluationLog",
+    "evaluation_history",
     "evaluation_lineage",
     "read_evaluation_log",
+    "run_dir_of_checkpoint",
 ]
 
 #: file name of the log inside a run dir
@@ -74,20 +82,41 @@ class EvaluationLog:
             file.flush()
             os.fsync(file.fileno())
 
+    def inherit(self, rows: Sequence[Mapping[str, float]]) -> bool:
+        """Starts an empty (or absent) log with ``rows`` (``{column: value}``, the columns of the first row, in its
+        order), written at once and atomically; returns False and writes nothing when the log already has rows or
+        ``rows`` is empty. ``frames`` and ``iteration`` are written as integers."""
+        if not rows or self._existing_header() is not None:
+            return False
+        columns = tuple(rows[0])
+        if columns[: len(RUN_COLUMNS)] != RUN_COLUMNS or any(tuple(row) != columns for row in rows):
+            raise ValueError(
+                f"{self.path}: inherited rows must share one set of columns starting with {list(RUN_COLUMNS)}, "
+                f"got {sorted({tuple(row) for row in rows})}"
+            )
+        self._write_atomically(columns, [[_cell(name, row[name]) for name in columns] for row in rows])
+        self.columns = columns
+        return True
+
     def _add_columns(self, columns: tuple[str, ...]) -> None:
         """Rewrites the log with ``columns`` (a superset of its own), ``nan`` where its rows lack one; atomically:
         the old log stays whole until the new one replaces it."""
         with self.path.open(newline="") as file:
             rows = list(csv.DictReader(file))
-        staging = self.path.with_name(f".{self.path.name}.migrating")
+        self._write_atomically(columns, [[row.get(name, "nan") for name in columns] for row in rows])
+        self.columns = columns
+
+    def _write_atomically(self, columns: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
+        """The whole log (header ``columns``, then ``rows``) through a staging file: the old log stays whole until
+        the new one replaces it."""
+        staging = self.path.with_name(f".{self.path.name}.staging")
         with staging.open("w", newline="") as file:
             writer = csv.writer(file)
             writer.writerow(columns)
-            writer.writerows([row.get(name, "nan") for name in columns] for row in rows)
+            writer.writerows(rows)
             file.flush()
             os.fsync(file.fileno())
         os.replace(staging, self.path)
-        self.columns = columns
 
     def _existing_header(self) -> tuple[str, ...] | None:
         if not self.path.is_file() or self.path.stat().st_size == 0:
@@ -127,6 +156,23 @@ def read_evaluation_log(
     if not rows:
         raise ValueError(f"{path} holds no evaluations (only a header)")
     return rows
+
+
+def _cell(name: str, value: float) -> int | float:
+    return int(value) if name in ("frames", "iteration") else float(value)
+
+
+def evaluation_history(rows: Sequence[Mapping[str, float]], frames: int) -> list[dict[str, float]]:
+    """The learning curve that a run resumed from a checkpoint at ``frames`` continues: the rows of
+    :func:`evaluation_lineage` at or before ``frames``."""
+    return [row for row in evaluation_lineage(rows) if row["frames"] <= frames]
+
+
+def run_dir_of_checkpoint(checkpoint: str | os.PathLike, levels: int = 3) -> Path | None:
+    """The run dir that wrote ``checkpoint``: its nearest ancestor, at most ``levels`` up (``<run>/checkpoints/
+    last.pt``, ``<run>/checkpoints/kept/<frames>.pt``), that holds :data:`EVALUATIONS_CSV`; None if there is none."""
+    parents = Path(checkpoint).resolve().parents
+    return next((parent for parent in parents[:levels] if (parent / EVALUATIONS_CSV).is_file()), None)
 
 
 def evaluation_lineage(rows: Sequence[Mapping[str, float]]) -> list[dict[str, float]]:

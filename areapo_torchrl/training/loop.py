@@ -33,7 +33,13 @@ from omegaconf import DictConfig
 from tqdm import tqdm
 
 from areapo_torchrl.checkpoint import CheckpointError, save_checkpoint
-from areapo_torchrl.evaluation.evaluation_log import EVALUATIONS_CSV, EvaluationLog
+from areapo_torchrl.evaluation.evaluation_log import (
+    EVALUATIONS_CSV,
+    EvaluationLog,
+    evaluation_history,
+    read_evaluation_log,
+    run_dir_of_checkpoint,
+)
 from areapo_torchrl.training.builders import (
     make_actor_critic,
     make_collector,
@@ -144,6 +150,8 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
     # ---- around the loop: evaluation, logging, checkpoints, progress bar
     evaluator = make_evaluator(cfg)
     evaluation_log = EvaluationLog(run_dir / EVALUATIONS_CSV)
+    if cfg.resume:
+        _continue_learning_curve(evaluation_log, cfg.resume, run_dir, counters.frames)
     logger = make_logger(cfg, run_dir)
     checkpoint_dir = run_dir / cfg.checkpoint.dir
     eval_schedule = FrameSchedule(int(cfg.eval.interval_frames))
@@ -277,3 +285,25 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
             flush=True,
         )
     return result
+
+
+def _continue_learning_curve(evaluations: EvaluationLog, checkpoint: str, run_dir: Path, frames: int) -> None:
+    """A run resumed into a new run dir starts its evaluations.csv with the learning curve it continues: the rows, up
+    to the checkpoint's ``frames``, of the run dir that wrote the checkpoint (``evaluation_log`` module docstring).
+    Nothing to do when the checkpoint is this run dir's own, or its run dir or log cannot be found."""
+    source = run_dir_of_checkpoint(checkpoint)
+    if source is None or source == run_dir.resolve():
+        return
+    try:
+        history = evaluation_history(read_evaluation_log(source), frames)
+    except ValueError as error:  # a log without rows, or a damaged one: the new log starts empty
+        log.warning("resume: not continuing the learning curve of %s: %s", source, error)
+        return
+    if evaluations.inherit(history):
+        log.info(
+            "resume: %s starts with the %d evaluations of %s up to %d frames",
+            evaluations.path,
+            len(history),
+            source,
+            frames,
+        )
