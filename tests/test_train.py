@@ -459,6 +459,19 @@ def test_a_run_resumed_in_its_own_dir_copies_no_row_and_one_resumed_elsewhere_ea
         run_dir=tmp_path / "longer",
     )
     assert [r["frames"] for r in read_evaluation_log(longer.run_dir)] == [512, 1024, 1280]
+    # evaluated otherwise than the checkpoint's run (resume may change eval.*): its own rows only, other columns
+    steps = compose_config(
+        [
+            *TINY,
+            "algo.total_frames=1280",
+            "eval.kind=realai",
+            "eval.duration=0.5",
+            f"resume={own / 'checkpoints' / 'last.pt'}",
+        ]
+    )
+    other = train(steps, run_dir=tmp_path / "other")
+    rows = read_evaluation_log(other.run_dir)
+    assert [r["frames"] for r in rows] == [1280] and "uptime" in rows[0]
 
 
 def test_same_seed_gives_the_same_run_and_another_seed_does_not(tiny_runs, tmp_path):

@@ -26,8 +26,10 @@ import logging
 import math
 import sys
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from omegaconf import DictConfig
 from tqdm import tqdm
@@ -151,7 +153,7 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
     evaluator = make_evaluator(cfg)
     evaluation_log = EvaluationLog(run_dir / EVALUATIONS_CSV)
     if cfg.resume:
-        _continue_learning_curve(evaluation_log, cfg.resume, run_dir, counters.frames)
+        _continue_learning_curve(evaluation_log, cfg, checkpoint, run_dir)
     logger = make_logger(cfg, run_dir)
     checkpoint_dir = run_dir / cfg.checkpoint.dir
     eval_schedule = FrameSchedule(int(cfg.eval.interval_frames))
@@ -287,23 +289,30 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
     return result
 
 
-def _continue_learning_curve(evaluations: EvaluationLog, checkpoint: str, run_dir: Path, frames: int) -> None:
+#: the evaluation settings a resumed run must share with its checkpoint's run to continue that run's learning curve
+_SAME_EVALUATION = ("kind", "protocol", "duration")
+
+
+def _continue_learning_curve(
+    evaluations: EvaluationLog, cfg: DictConfig, checkpoint: Mapping[str, Any], run_dir: Path
+) -> None:
     """A run resumed into a new run dir starts its evaluations.csv with the learning curve it continues: the rows, up
-    to the checkpoint's ``frames``, of the run dir that wrote the checkpoint (``evaluation_log`` module docstring).
-    Nothing to do when the checkpoint is this run dir's own, or its run dir or log cannot be found."""
-    source = run_dir_of_checkpoint(checkpoint)
+    to the checkpoint's frames, of the run dir that wrote the checkpoint (``evaluation_log`` module docstring).
+    Nothing to do when the checkpoint is this run dir's own, when its run dir or log cannot be found, or when that
+    run evaluated otherwise (``eval.kind``, ``eval.protocol``, ``eval.duration``: ``resume`` may change them, and its
+    scores would then not be this run's)."""
+    source = run_dir_of_checkpoint(cfg.resume)
     if source is None or source == run_dir.resolve():
         return
+    theirs = checkpoint["config"].get("eval") or {}
+    differ = [f"eval.{key}" for key in _SAME_EVALUATION if theirs.get(key) != cfg.eval.get(key)]
+    if differ:
+        log.info("resume: %s evaluated with other %s; this run's evaluations.csv starts empty", source, differ)
+        return
     try:
-        history = evaluation_history(read_evaluation_log(source), frames)
+        history = evaluation_history(read_evaluation_log(source), int(checkpoint["frames"]))
     except ValueError as error:  # a log without rows, or a damaged one: the new log starts empty
         log.warning("resume: not continuing the learning curve of %s: %s", source, error)
         return
     if evaluations.inherit(history):
-        log.info(
-            "resume: %s starts with the %d evaluations of %s up to %d frames",
-            evaluations.path,
-            len(history),
-            source,
-            frames,
-        )
+        log.info("resume: %s starts with %d evaluations of %s", evaluations.path, len(history), source)
