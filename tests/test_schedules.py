@@ -19,7 +19,7 @@ from areapo_torchrl.training.scheduled_values import (
     resume_may_extend,
     run_schedules,
 )
-from areapo_torchrl.training.schedules import ScheduleError, checked_schedule, parse_schedule, schedule_problems
+from areapo_torchrl.training.schedules import ScheduleError, checked_schedule, parse_schedule
 from areapo_torchrl.transforms import (
     BernoulliTruncation,
     DisturbanceReset,
@@ -142,6 +142,9 @@ def test_an_until_is_needed_when_the_run_gives_none():
 def test_problems_name_each_value_out_of_range():
     def ok(v):
         return v >= 0
+
+    def schedule_problems(spec, **kwargs):
+        return checked_schedule(spec, **kwargs)[1]
 
     tau = {"kind": "linear", "start": 1.0, "end": -0.1}
     assert schedule_problems(tau, name="algo.tau", ok=ok, allowed="a number >= 0", until=10) == [

@@ -40,7 +40,6 @@ __all__ = [
     "Value",
     "checked_schedule",
     "parse_schedule",
-    "schedule_problems",
 ]
 
 SCHEDULE_KINDS = ("constant", "linear", "cosine", "steps")
@@ -252,20 +251,6 @@ def checked_schedule(
         if not all(ok(x) for x in entries):
             problems.append(f"{label}: must be {allowed}, got {_plain(value)!r}")
     return (None if problems else schedule), problems
-
-
-def schedule_problems(
-    spec: Any,
-    *,
-    name: str,
-    size: int | None = None,
-    ok: Callable[[float], bool],
-    allowed: str,
-    until: int | None = None,
-    infinite: bool = False,
-) -> list[str]:
-    """The config-validation lines of :func:`checked_schedule` alone."""
-    return checked_schedule(spec, name=name, size=size, ok=ok, allowed=allowed, until=until, infinite=infinite)[1]
 
 
 def _labelled_extremes(schedule: Schedule, name: str, spec: Any) -> list[tuple[str, Value]]:
