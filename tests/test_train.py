@@ -472,6 +472,13 @@ def test_a_run_resumed_in_its_own_dir_copies_no_row_and_one_resumed_elsewhere_ea
     other = train(steps, run_dir=tmp_path / "other")
     rows = read_evaluation_log(other.run_dir)
     assert [r["frames"] for r in rows] == [1280] and "uptime" in rows[0]
+    # a source log that lacks a run column (damaged, or hand-made) is not inherited, and the resume still runs
+    (own / EVALUATIONS_CSV).write_text("frames,score,mean_reward\n512,0.1,0.2\n1024,0.3,0.4\n")
+    damaged = train(
+        compose_config([*TINY, "algo.total_frames=1280", f"resume={own / 'checkpoints' / 'last.pt'}"]),
+        run_dir=tmp_path / "damaged",
+    )
+    assert [r["frames"] for r in read_evaluation_log(damaged.run_dir)] == [1280]
 
 
 def test_same_seed_gives_the_same_run_and_another_seed_does_not(tiny_runs, tmp_path):

@@ -37,6 +37,7 @@ from tqdm import tqdm
 from areapo_torchrl.checkpoint import CheckpointError, save_checkpoint
 from areapo_torchrl.evaluation.evaluation_log import (
     EVALUATIONS_CSV,
+    RUN_COLUMNS,
     EvaluationLog,
     evaluation_history,
     read_evaluation_log,
@@ -310,8 +311,9 @@ def _continue_learning_curve(
         log.info("resume: %s evaluated with other %s; this run's evaluations.csv starts empty", source, differ)
         return
     try:
-        history = evaluation_history(read_evaluation_log(source), int(checkpoint["frames"]))
-    except ValueError as error:  # a log without rows, or a damaged one: the new log starts empty
+        rows = read_evaluation_log(source, required=(*RUN_COLUMNS, "score"))  # the columns that inherit() needs
+        history = evaluation_history(rows, int(checkpoint["frames"]))
+    except ValueError as error:  # a log without rows or run columns, or a damaged one: the new log starts empty
         log.warning("resume: not continuing the learning curve of %s: %s", source, error)
         return
     if evaluations.inherit(history):
