@@ -481,6 +481,23 @@ def test_a_run_resumed_in_its_own_dir_copies_no_row_and_one_resumed_elsewhere_ea
     assert [r["frames"] for r in read_evaluation_log(damaged.run_dir)] == [1280]
 
 
+def test_a_resumed_run_shows_its_last_logged_score_until_it_evaluates(tiny_runs, tmp_path):
+    """The progress bar's score (``TrainResult.last_score``) of a run resumed to 768 frames without an evaluation of
+    its own: the score logged at 512 frames, in the checkpoint's run dir or a new one; none when it evaluates
+    otherwise."""
+    half = tiny_runs[1]
+    logged = read_evaluation_log(half.run_dir)[-1]["score"]
+    no_evaluation = [*TINY, "algo.total_frames=768", "eval.at_end=false", f"resume={half.last_checkpoint}"]
+    elsewhere = train(compose_config(no_evaluation), run_dir=tmp_path / "elsewhere")
+    assert elsewhere.frames == 768 and elsewhere.last_score == logged
+    own = tmp_path / "own"
+    shutil.copytree(half.run_dir, own)
+    in_own_dir = [*no_evaluation[:-1], f"resume={own / 'checkpoints' / 'last.pt'}"]
+    assert train(compose_config(in_own_dir), run_dir=own).last_score == logged
+    otherwise = train(compose_config([*no_evaluation, "eval.kind=realai"]), run_dir=tmp_path / "otherwise")
+    assert otherwise.last_score is None
+
+
 def test_same_seed_gives_the_same_run_and_another_seed_does_not(tiny_runs, tmp_path):
     full = tiny_runs[0]
     again = train(compose_config(TINY), run_dir=tmp_path / "again")

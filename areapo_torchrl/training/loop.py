@@ -159,7 +159,10 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
     checkpoint_dir = run_dir / cfg.checkpoint.dir
     eval_schedule = FrameSchedule(int(cfg.eval.interval_frames))
     checkpoint_schedule = FrameSchedule(int(cfg.checkpoint.interval_frames))
-    result = TrainResult(run_dir, counters.frames, counters.iteration, counters.best_score, None, None, None)
+    # a resumed run's progress bar shows its last logged score until its first evaluation
+    same_evaluation = cfg.resume and not _evaluation_differences(cfg, checkpoint)
+    last_score = _logged_score(evaluation_log, counters.frames) if same_evaluation else None
+    result = TrainResult(run_dir, counters.frames, counters.iteration, counters.best_score, last_score, None, None)
     bar = tqdm(
         total=done_frames + remaining_frames,
         initial=counters.frames,
@@ -294,6 +297,22 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> TrainResult:
 _SAME_EVALUATION = ("kind", "protocol", "duration")
 
 
+def _evaluation_differences(cfg: DictConfig, checkpoint: Mapping[str, Any]) -> list[str]:
+    """The ``_SAME_EVALUATION`` settings (``eval.<key>``) in which this run evaluates otherwise than the run that
+    wrote ``checkpoint``."""
+    theirs = checkpoint["config"].get("eval") or {}
+    return [f"eval.{key}" for key in _SAME_EVALUATION if theirs.get(key) != cfg.eval.get(key)]
+
+
+def _logged_score(evaluations: EvaluationLog, frames: int) -> float | None:
+    """The score of the last evaluation at or before ``frames`` in ``evaluations`` (None when it has none)."""
+    try:
+        history = evaluation_history(read_evaluation_log(evaluations.path), frames)
+    except (FileNotFoundError, ValueError):
+        return None
+    return history[-1]["score"] if history else None
+
+
 def _continue_learning_curve(
     evaluations: EvaluationLog, cfg: DictConfig, checkpoint: Mapping[str, Any], run_dir: Path
 ) -> None:
@@ -305,8 +324,7 @@ def _continue_learning_curve(
     source = run_dir_of_checkpoint(cfg.resume)
     if source is None or source == run_dir.resolve():
         return
-    theirs = checkpoint["config"].get("eval") or {}
-    differ = [f"eval.{key}" for key in _SAME_EVALUATION if theirs.get(key) != cfg.eval.get(key)]
+    differ = _evaluation_differences(cfg, checkpoint)
     if differ:
         log.info("resume: %s evaluated with other %s; this run's evaluations.csv starts empty", source, differ)
         return
