@@ -1,7 +1,8 @@
 # AR-EAPO training recipe (recipes/train.py).
 # The default is our best recipe in one run: `python recipes/train.py` trains the pendubot's one-run recipe
 # (configs/recipe/pendubot_one_run.yaml, 40M frames: the shipped policy's fine-tune chain as schedules over frames,
-# docs/training.md#one-run-presets-experimentacrobot_one_run-experimentpendubot_one_run); `robot=acrobot` the acrobot's.
+# docs/training.md#one-run-presets-experimentacrobot_one_run-experimentpendubot_one_run); `robot=acrobot` the acrobot's
+# (configs/recipe/acrobot_one_run.yaml, with the uptime bonus from 30M; recipe=acrobot_one_run_no_bonus without it).
 #   recipe=none                the config groups alone: the ICRA 2025 report's configuration (Table I of the authors'
 #                              report, docs/algorithm.md#hyperparameters), 30M frames
 #   robot=acrobot recipe=none  the report's acrobot run

@@ -148,6 +148,7 @@ def test_recipe_none_is_table_one_of_the_report():
         ["env=icra2025_trig", "robot=acrobot"],
         ["env.reset_std=[6.0,6.0,2.0,2.0]", "algo.entropy_lmbda=null", "env.max_episode_steps=1000"],
         ["+experiment=acrobot_one_run"],
+        ["robot=acrobot", "recipe=acrobot_one_run_no_bonus"],
         ["+experiment=pendubot_one_run"],
         ["+experiment=acrobot_one_run_uptime_bonus"],
         [
@@ -166,7 +167,11 @@ def test_presets_compose_and_validate(overrides):
 @pytest.mark.parametrize(
     ("preset", "robot", "final"),
     [
-        ("acrobot_one_run", "acrobot", {"algo.tau": 0.1, "algo.lr": 5e-5, "env.p_trunc": 0.01}),
+        (
+            "acrobot_one_run",
+            "acrobot",
+            {"algo.tau": 0.1, "algo.lr": 5e-5, "env.p_trunc": 0.01, "env.reward.uptime_bonus": 1.0},
+        ),
         (
             "pendubot_one_run",
             "pendubot",
@@ -183,7 +188,7 @@ def test_presets_compose_and_validate(overrides):
 def test_one_run_presets_end_where_the_shipped_chain_did(preset, robot, final):
     """A one-run preset starts from Table I and its schedules end at the values of the chain's shipped policy (its
     last step's config, recorded in the shipped file; the pendubot's lr goes on to its last branch's 5e-5). The
-    shipped acrobot is now one run of the uptime-bonus preset, which ends at the same values but the bonus."""
+    shipped acrobot is one run of the acrobot recipe (the bonus from 40M instead of 30M)."""
     cfg = compose_config([f"+experiment={preset}"])
     assert (cfg.robot.name, cfg.env.encoding, cfg.algo.total_frames) == (robot, "trig", 40_000_000)
     assert cfg.algo.target_kl == 0.02  # seed 0 of each collapsed without the KL early stop
@@ -201,19 +206,25 @@ def test_one_run_presets_end_where_the_shipped_chain_did(preset, robot, final):
             assert shipped_end[name] == final[name], name
 
 
-def test_the_acrobot_uptime_bonus_preset_is_the_one_run_recipe_with_the_bonus_from_30m():
-    """``+experiment=acrobot_one_run_uptime_bonus`` changes one thing of the acrobot one-run recipe: b = 0 → 1 at
-    30M frames (and its run name), so a run of the recipe resumed before 30M continues as this preset from scratch."""
-    preset = compose_config(["+experiment=acrobot_one_run_uptime_bonus"])
-    base = OmegaConf.to_container(compose_config(["+experiment=acrobot_one_run"]), resolve=True)
-    bonus = OmegaConf.to_container(preset, resolve=True)
+def test_the_acrobot_recipe_is_the_no_bonus_recipe_with_the_bonus_from_30m():
+    """The default acrobot recipe changes one thing of ``recipe=acrobot_one_run_no_bonus`` (the default before it):
+    b = 0 → 1 at 30M frames (and the run name), so a run of that recipe resumed before 30M continues as this one from
+    scratch. ``+experiment=acrobot_one_run_uptime_bonus``, the name of its first runs, is this recipe."""
+    recipe = compose_config(["robot=acrobot"])
+    base = OmegaConf.to_container(compose_config(["robot=acrobot", "recipe=acrobot_one_run_no_bonus"]), resolve=True)
+    bonus = OmegaConf.to_container(recipe, resolve=True)
     assert bonus["env"]["reward"].pop("uptime_bonus") == {"kind": "steps", "values": [0.0, 1.0], "at": [30_000_000]}
     assert base["env"]["reward"].pop("uptime_bonus") == 0.0
     names = (base.pop("run_name"), bonus.pop("run_name"))
-    assert names == ("acrobot_one_run_seed0", "acrobot_one_run_uptime_bonus_seed0")
+    assert names == ("acrobot_one_run_no_bonus_seed0", "acrobot_one_run_seed0")
     assert bonus == base
-    schedules = RunSchedules.from_config(preset)
+    schedules = RunSchedules.from_config(recipe)
     assert [schedules.values(f)["env.reward.uptime_bonus"] for f in (0, 29_999_999, 30_000_000)] == [0.0, 0.0, 1.0]
+    for preset in ("acrobot_one_run", "acrobot_one_run_uptime_bonus"):
+        same = OmegaConf.to_container(compose_config([f"+experiment={preset}"]), resolve=True)
+        ours = OmegaConf.to_container(recipe, resolve=True)
+        assert (same.pop("run_name"), ours.pop("run_name")) == (f"{preset}_seed0", "acrobot_one_run_seed0")
+        assert same == ours, preset
 
 
 @pytest.mark.parametrize(
