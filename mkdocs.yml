@@ -65,8 +65,6 @@ validation:
     not_found: warn
   links:
     not_found: warn
-    anchors: warn            # with --strict: a link to a heading that does not exist fails the build
     anchors: warn         # a link to a heading that does not exist fails the strict build
-    anchors: warn
     absolute_links: info
     unrecognized_links: info
